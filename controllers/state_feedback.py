@@ -1,0 +1,123 @@
+"""``state_feedback``: full-state linear feedback with white controller noise.
+
+S. Askarian, A. J. van den Bogert, *Methods for Identification of Feedback Control During
+Standing*, eqs (2)-(4): ``T = -K X + [dW2, dW3]`` with ``X = [theta1, theta1dot, theta2,
+theta2dot]`` and ``T = [T1, T2]`` the generalised forces of the absolute angles, and the
+controller noise ``dW = N(0, sigma_v) / sqrt(dt)`` drawn each physics step.
+
+The law is written in the model's paper coordinates (``model.coordinates``), so it serves any
+model with a linear coordinate map; only the default gains are model-specific.
+
+=====================  =========================================================  ============
+parameter              meaning                                                    default
+=====================  =========================================================  ============
+``gains``              ``K``, shape ``(n_forces, n_state)``, SI units (N m/rad,   (C-1) for
+                       N m s/rad)                                                 dip_platform
+``noise_std``          ``sigma_v`` of the white noise on each generalised force    0.5
+                       (N m sqrt(s)); scalar or one per force
+``setpoint``           ``X_ref`` (paper state), the law is ``-K (X - X_ref)``     0
+=====================  =========================================================  ============
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from posture_mj.controllers import Controller, SimState, register
+from posture_mj.errors import PostureError
+from posture_mj.linalg import apply_matrix
+
+#: Gains of eq. (C-1), rows T1, T2; columns theta1, theta1dot, theta2, theta2dot.
+#: Note: Table 2 of the paper lists K24 = 35 as "True Value"; (C-1) and Table 3 give 26.
+DIP_GAINS_C1 = np.array([[950.0, 185.0, 175.0, 50.0], [45.0, 60.0, 290.0, 26.0]])
+
+DEFAULT_GAINS: dict[str, np.ndarray] = {"dip_platform": DIP_GAINS_C1}
+
+
+def _matrix_param(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise PostureError(f"{name} must be a numeric array of shape {shape}") from None
+    if a.shape != shape:
+        raise PostureError(f"{name} must have shape {shape}, got {a.shape}")
+    if not np.isfinite(a).all():
+        raise PostureError(f"{name} must be finite")
+    return a
+
+
+@register("state_feedback")
+class StateFeedback(Controller):
+    """Batched ``T = -K (X - X_ref)`` in paper coordinates, plus white noise on ``T``."""
+
+    name = "state_feedback"
+
+    def __init__(
+        self,
+        model: Any,
+        gains: Any = None,
+        noise_std: Any = 0.5,
+        setpoint: Any = None,
+    ) -> None:
+        super().__init__(model)
+        coords = model.coordinates
+        n = coords.n
+        if gains is None:
+            if model.name not in DEFAULT_GAINS:
+                raise PostureError(
+                    f"state_feedback has no default gains for model {model.name!r} "
+                    f"(defaults for: {', '.join(DEFAULT_GAINS)}); pass gains of shape ({n}, {2 * n})"
+                )
+            gains = DEFAULT_GAINS[model.name]
+        self.gains = _matrix_param("gains", gains, (n, 2 * n))
+        std = np.broadcast_to(np.asarray(noise_std, dtype=float), (n,)).copy()
+        if not (np.isfinite(std).all() and (std >= 0).all()):
+            raise PostureError(f"noise_std must be finite and >= 0, got {noise_std!r}")
+        self.noise_std = std
+        self.setpoint = (
+            np.zeros(2 * n) if setpoint is None else _matrix_param("setpoint", setpoint, (2 * n,))
+        )
+        # z = [q_joint, qdot_joint]; X = S z (S from the coordinate map); ctrl = G z + c with
+        # G = diag(1/gear) P^T (-K) S and c = diag(1/gear) P^T K X_ref.
+        s = coords.state_matrix()
+        to_ctrl = np.diag(1.0 / coords.gear) @ coords.matrix.T
+        self._gain_z = to_ctrl @ (-self.gains) @ s
+        self._offset = to_ctrl @ (self.gains @ self.setpoint)
+        self._noise_map = to_ctrl @ np.diag(self.noise_std)
+        # controls of the model's joint actuators: coordinate actuators in that order
+        order = list(model.joint_actuators)
+        missing = [a for a in coords.actuator_ids if a not in order]
+        if missing:
+            raise PostureError("state_feedback needs the coordinate actuators to be joint actuators")
+        self._columns = np.array([order.index(a) for a in coords.actuator_ids], dtype=int)
+        self._identity_columns = np.array_equal(self._columns, np.arange(self.n_controls))
+        self._qpos_ids = coords.qpos_ids
+        self._dof_ids = coords.dof_ids
+
+    def __call__(self, t: float, state: SimState) -> np.ndarray:
+        z = np.concatenate((state.qpos[:, self._qpos_ids], state.qvel[:, self._dof_ids]), axis=1)
+        u = apply_matrix(z, self._gain_z)
+        if self._offset.any():
+            u += self._offset
+        if self._identity_columns:
+            return u
+        out = np.zeros((u.shape[0], self.n_controls))
+        out[:, self._columns] = u
+        return out
+
+    def noise_matrix(self, dt: float) -> np.ndarray | None:
+        if not self.noise_std.any():
+            return None
+        out = np.zeros((self.n_controls, len(self.noise_std)))
+        out[self._columns] = self._noise_map / np.sqrt(dt)
+        return out
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "gains": self.gains.tolist(),
+            "noise_std": self.noise_std.tolist(),
+            "setpoint": self.setpoint.tolist(),
+        }

@@ -1,0 +1,168 @@
+"""Controller plugins: the batched controller protocol and the registry.
+
+Protocol
+--------
+A controller computes the controls of **all paths at once** from arrays of their states.  It
+subclasses :class:`Controller` (or provides the same attributes):
+
+``__init__(model, **params)``
+    Build for a loaded :class:`~posture_mj.models.PostureModel`; bad parameters raise
+    :class:`~posture_mj.errors.PostureError`.
+``reset(n_paths)``
+    Called once before a rollout.
+``__call__(t, state) -> ndarray (n_paths, len(model.joint_actuators))``
+    Controls of the joint actuators (not the prescribed base) for the current
+    :class:`SimState`.  Must not keep references to ``state``'s arrays (they are live views).
+``noise_matrix(dt) -> ndarray (n_actuators, k) or None``
+    Optional white control noise: each physics step the engine adds ``B @ xi`` to the controls,
+    ``xi ~ N(0, I_k)`` drawn per path from its controller stream.  For a white noise of
+    intensity ``sigma`` (units sqrt(s) times the control's) ``B`` contains ``sigma / sqrt(dt)``.
+    The noise is added at every physics step even when the controller runs slower.
+``describe() -> dict``
+    JSON-serialisable name and parameters for metadata.
+
+Registry
+--------
+``make(name, model, **params)`` builds a controller; ``available()`` lists the names.  Built-in
+controllers (package ``posture_mj_controllers``, folder ``controllers/``) register in code with
+:func:`register`; third-party packages declare an entry point in the group
+``posture_mj.controllers`` (``name = "package.module:factory"``).  The core never imports a
+particular controller: it imports the built-in package and the entry points when first asked.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+from importlib import metadata
+from typing import Any
+
+import numpy as np
+
+from .errors import PostureError, unknown_name
+
+ENTRY_POINT_GROUP = "posture_mj.controllers"
+BUILTIN_PACKAGE = "posture_mj_controllers"
+
+Factory = Callable[..., "Controller"]
+_REGISTRY: dict[str, Factory] = {}
+_loaded = False
+
+
+@dataclass
+class SimState:
+    """What a controller sees at a control update (arrays are live, do not keep them).
+
+    Attributes
+    ----------
+    t : float
+        Simulation time (s).
+    qpos, qvel : numpy.ndarray
+        ``(n_paths, nq)`` and ``(n_paths, nv)`` MuJoCo states of all paths.
+    batch : mujoco.batch.Batch
+        The batch being stepped, for model-based controllers that need ``M``, ``J`` ...
+        (``batch.forward()`` then bound derived fields).
+    paths : numpy.ndarray
+        Global path indices of the rows (for per-path parameters).
+    """
+
+    t: float
+    qpos: np.ndarray
+    qvel: np.ndarray
+    batch: Any
+    paths: np.ndarray
+
+
+class Controller:
+    """Base class of batched controllers (see the module docstring for the protocol)."""
+
+    name: str = "controller"
+
+    def __init__(self, model: Any) -> None:
+        self.model = model
+
+    @property
+    def n_controls(self) -> int:
+        return len(self.model.joint_actuators)
+
+    def reset(self, n_paths: int) -> None:  # noqa: B027  (optional hook)
+        """Prepare for a rollout of ``n_paths`` paths."""
+
+    def __call__(self, t: float, state: SimState) -> np.ndarray:
+        raise NotImplementedError
+
+    def noise_matrix(self, dt: float) -> np.ndarray | None:
+        """Per-step white control noise ``B`` (see the module docstring), or None."""
+        return None
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": self.name}
+
+
+def register(name: str) -> Callable[[Factory], Factory]:
+    """Decorator registering a controller factory (class or function) under ``name``."""
+
+    def deco(factory: Factory) -> Factory:
+        if name in _REGISTRY and _REGISTRY[name] is not factory:
+            raise PostureError(f"controller {name!r} is already registered")
+        _REGISTRY[name] = factory
+        return factory
+
+    return deco
+
+
+def _load_plugins() -> None:
+    global _loaded
+    if _loaded:
+        return
+    _loaded = True
+    importlib.import_module(BUILTIN_PACKAGE)
+    for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name in _REGISTRY:
+            continue  # a built-in (or an earlier plugin) keeps its name
+        try:
+            factory = ep.load()
+        except Exception as exc:  # a broken plugin must not break the others
+            import warnings
+
+            warnings.warn(f"controller plugin {ep.name!r} failed to load: {exc}", stacklevel=2)
+            continue
+        _REGISTRY[ep.name] = factory
+
+
+def available() -> list[str]:
+    """Names accepted by :func:`make`."""
+    _load_plugins()
+    return sorted(_REGISTRY)
+
+
+def make(name: str, model: Any, **params: Any) -> Controller:
+    """Build the controller ``name`` for ``model`` with ``params``."""
+    _load_plugins()
+    if name not in _REGISTRY:
+        raise unknown_name("controller", name, _REGISTRY)
+    try:
+        ctrl = _REGISTRY[name](model, **params)
+    except TypeError as exc:
+        raise PostureError(f"bad parameters for controller {name!r}: {exc}") from None
+    if getattr(ctrl, "name", None) in (None, "controller"):
+        ctrl.name = name
+    return ctrl
+
+
+def zero_order_hold_steps(rate: float | None, dt: float) -> int:
+    """Physics steps per control update (``rate`` None: every step)."""
+    from .errors import check_rate_divides
+
+    return 1 if rate is None else check_rate_divides("control_rate", rate, dt)
+
+
+__all__ = [
+    "ENTRY_POINT_GROUP",
+    "Controller",
+    "SimState",
+    "available",
+    "make",
+    "register",
+]

@@ -1,0 +1,307 @@
+"""Batched headless rollouts: :func:`simulate`.
+
+Path of data through one rollout (see ARCHITECTURE.md):
+
+1. the model is loaded (``load_model``) and its time step set to ``dt``;
+2. a :class:`mujoco.batch.Batch` holds the ``n_paths`` simulations; its ``qpos``, ``qvel`` and
+   ``ctrl`` are bound once as live ``(n_paths, ...)`` arrays;
+3. per block of physics steps, the prescribed base accelerations (perturbation, per-path
+   platform stream) and the controller's white noise (per-path controller stream) are drawn at
+   once into a ``(steps, n_paths, nu)`` array of additive controls;
+4. per physics step: at each control update the controller maps the batch state to joint
+   controls (held in between); ``ctrl = held + block[k]``; at each sample the state and the
+   controls are recorded; ``batch.step()`` advances every path on the batch's threads with the
+   GIL released;
+5. the records become a :class:`~posture_mj.trajectory.Trajectory`, with the paper's
+   coordinates computed through the model's coordinate map.
+
+Every path's random numbers depend only on ``(seed, path)``, and every operation on a path's
+data is elementwise or fixed-order, so a path's trajectory is bit-identical whatever the
+number of paths, the thread count or the chunking.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from . import streams
+from .controllers import Controller, SimState, make, zero_order_hold_steps
+from .errors import PostureError, check_positive, check_rate_divides
+from .linalg import apply_matrix
+from .models import PostureModel, load_model
+from .perturbations import Perturbation
+from .progress import Progress
+from .trajectory import Trajectory
+
+#: Physics steps drawn and stepped per block (rounded to whole sample/control periods).
+BLOCK_STEPS = 2000
+
+
+def versions() -> dict[str, str]:
+    """Versions of the packages a result depends on (stored in metadata)."""
+    from . import __version__
+
+    return {
+        "posture_mj": __version__,
+        "mujoco": mujoco.__version__,
+        "numpy": np.__version__,
+        "python": sys.version.split()[0],
+    }
+
+
+def _resolve_controller(
+    model: PostureModel, controller: Controller | str | None, params: dict[str, Any] | None
+) -> Controller:
+    if controller is None:
+        controller = model.default_controller
+    if isinstance(controller, str):
+        return make(controller, model, **(params or {}))
+    if params:
+        raise PostureError("controller_params only apply when the controller is given by name")
+    if not callable(controller):
+        raise PostureError(f"controller must be a name or a Controller, got {type(controller)}")
+    return controller
+
+
+def _initial_rows(
+    model: PostureModel, initial_state: Any, n_paths: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """qpos (n, nq) and qvel (n, nv) of every path at t = 0."""
+    m = model.mjmodel
+    data = mujoco.MjData(m)
+    key = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home")
+    if key >= 0:
+        mujoco.mj_resetDataKeyframe(m, data, key)
+    qpos = np.tile(data.qpos, (n_paths, 1))
+    qvel = np.tile(data.qvel, (n_paths, 1))
+    if initial_state is None:
+        return qpos, qvel
+    coords = model.coordinates
+    if isinstance(initial_state, dict):
+        extra = set(initial_state) - {"qpos", "qvel"}
+        if extra:
+            raise PostureError(f"initial_state dict takes 'qpos' and 'qvel', got {sorted(extra)}")
+        for name, target in (("qpos", qpos), ("qvel", qvel)):
+            if name in initial_state:
+                v = np.asarray(initial_state[name], dtype=float)
+                if v.shape not in (target.shape[1:], target.shape):
+                    raise PostureError(f"initial {name} must have shape {target.shape[1:]} or "
+                                       f"{target.shape}, got {v.shape}")
+                target[:] = v
+    else:
+        x = np.asarray(initial_state, dtype=float)
+        ns = 2 * coords.n
+        if x.shape not in ((ns,), (n_paths, ns)):
+            raise PostureError(
+                f"initial_state must be a paper state {list(coords.state_names)} of shape "
+                f"({ns},) or ({n_paths}, {ns}), got shape {x.shape}"
+            )
+        q, qd = coords.joint_state(np.broadcast_to(x, (n_paths, ns)))
+        qpos[:, coords.qpos_ids] = q
+        qvel[:, coords.dof_ids] = qd
+    if not (np.isfinite(qpos).all() and np.isfinite(qvel).all()):
+        raise PostureError("initial_state must be finite")
+    return qpos, qvel
+
+
+def simulate(
+    model: PostureModel | str,
+    controller: Controller | str | None = None,
+    *,
+    duration: float,
+    dt: float | None = None,
+    n_paths: int = 1,
+    seed: int = 0,
+    perturbation: Perturbation | None = None,
+    initial_state: Any = None,
+    sample_rate: float = 100.0,
+    control_rate: float | None = None,
+    n_threads: int | None = None,
+    paths: Sequence[int] | None = None,
+    controller_params: dict[str, Any] | None = None,
+    progress: bool | None = None,
+) -> Trajectory:
+    """Simulate ``n_paths`` closed-loop paths of ``model`` at once.
+
+    Parameters
+    ----------
+    model
+        A :class:`PostureModel` or a registered model name.
+    controller
+        A controller, a registered controller name, or None for the model's paper controller.
+    duration
+        Simulated time (s); a whole number of sample periods.
+    dt
+        Physics time step (s); default: the model's (1e-4 s for ``dip_platform``).
+    n_paths
+        Number of paths (independent noise realisations).
+    seed
+        Non-negative integer; path ``i`` uses streams seeded by ``(seed, i)`` only.
+    perturbation
+        Prescribed base acceleration (:mod:`posture_mj.perturbations`); None: base at rest.
+    initial_state
+        Paper state (``(n_state,)`` or ``(n_paths, n_state)``), a dict with ``qpos``/``qvel``,
+        or None for the ``home`` keyframe.
+    sample_rate
+        Recording rate (Hz, default 100 as in the papers); must divide the physics rate.
+    control_rate
+        Controller update rate (Hz; zero-order hold in between); None: every physics step.
+        Control noise stays per physics step.
+    n_threads
+        Threads of the batch (default: all CPUs); results do not depend on it.
+    paths
+        Global path indices (default ``range(n_paths)``), used by chunked studies.
+    controller_params
+        Parameters for a controller given by name.
+    progress
+        Show a progress bar (None: only on a terminal).
+
+    Returns
+    -------
+    Trajectory
+    """
+    model = load_model(model)
+    seed = streams.check_seed(seed)
+    if paths is None:
+        if isinstance(n_paths, bool) or not isinstance(n_paths, (int, np.integer)) or n_paths < 1:
+            raise PostureError(f"n_paths must be an integer >= 1, got {n_paths!r}")
+        path_ids = np.arange(int(n_paths))
+    else:
+        path_ids = np.asarray(paths, dtype=int).reshape(-1)
+        if path_ids.size < 1 or (path_ids < 0).any():
+            raise PostureError("paths must be a non-empty list of non-negative integers")
+    n = path_ids.size
+    dt = model.default_dt if dt is None else check_positive("dt", dt)
+    duration = check_positive("duration", duration)
+    n_steps = round(duration / dt)
+    if n_steps < 1 or abs(n_steps * dt - duration) > 1e-9 * duration:
+        raise PostureError(f"duration {duration:g} s is not a whole number of steps dt = {dt:g} s")
+    sample_every = check_rate_divides("sample_rate", sample_rate, dt)
+    if n_steps % sample_every:
+        raise PostureError(
+            f"duration {duration:g} s is not a whole number of sample periods "
+            f"({1.0 / sample_rate:g} s)"
+        )
+    ctrl_every = zero_order_hold_steps(control_rate, dt)
+    if n_threads is None:
+        n_threads = os.cpu_count() or 1
+    if isinstance(n_threads, bool) or not isinstance(n_threads, (int, np.integer)) or n_threads < 1:
+        raise PostureError(f"n_threads must be an integer >= 1, got {n_threads!r}")
+
+    ctrl_obj = _resolve_controller(model, controller, controller_params)
+    base = model.base
+    if perturbation is not None:
+        if base.n == 0:
+            raise PostureError(f"model {model.name!r} has no prescribed base to perturb")
+        perturbation.check(base.names, n, dt, duration)
+
+    mjm = copy.copy(model.mjmodel)
+    mjm.opt.timestep = dt
+    qpos0, qvel0 = _initial_rows(model, initial_state, n)
+
+    batch = mujoco.batch.Batch(mjm, nsim=n, nthread=int(min(n_threads, n)))
+    batch.reset()
+    qpos, qvel, ctrl = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl")
+    qpos[:] = qpos0
+    qvel[:] = qvel0
+    batch.forward()
+
+    joint_act = model.joint_actuators
+    ctrl_obj.reset(n)
+    noise_b = ctrl_obj.noise_matrix(dt)
+    if noise_b is not None:
+        noise_b = np.asarray(noise_b, dtype=float)
+        if noise_b.ndim != 2 or noise_b.shape[0] != len(joint_act):
+            raise PostureError(f"controller noise matrix must have {len(joint_act)} rows")
+        if not noise_b.any():
+            noise_b = None
+    platform_streams = streams.PathStreams(seed, path_ids, streams.PLATFORM)
+    ctrl_streams = streams.PathStreams(seed, path_ids, streams.CONTROLLER)
+
+    n_samples = n_steps // sample_every
+    rec_qpos = np.empty((n_samples, n, mjm.nq))
+    rec_qvel = np.empty((n_samples, n, mjm.nv))
+    rec_ctrl = np.empty((n_samples, n, mjm.nu))
+    rec_acc = np.zeros((n_samples, n, base.n))
+
+    period = math.lcm(sample_every, ctrl_every)
+    block = max(period, (BLOCK_STEPS // period) * period)
+    add = np.zeros((block, n, mjm.nu))
+    acc = np.zeros((block, n, base.n))
+    held = np.zeros((n, mjm.nu))
+    state = SimState(t=0.0, qpos=qpos, qvel=qvel, batch=batch, paths=path_ids)
+    bar = Progress(n_steps, f"simulate {model.name} x{n}", enabled=progress)
+
+    for start in range(0, n_steps, block):
+        nb = min(block, n_steps - start)
+        t_block = (start + np.arange(nb)) * dt
+        add[:nb] = 0.0
+        if perturbation is not None:
+            acc[:nb] = perturbation.acceleration(t_block, dt, base.names, platform_streams,
+                                                 path_ids)
+            add[:nb, :, base.actuator_ids] = base.controls(acc[:nb])
+        if noise_b is not None:
+            xi = ctrl_streams.standard_normal(nb, noise_b.shape[1])
+            add[:nb, :, joint_act] += apply_matrix(xi, noise_b)
+        for j in range(nb):
+            step = start + j
+            if step % ctrl_every == 0:
+                state.t = step * dt
+                u = ctrl_obj(state.t, state)
+                held[:, joint_act] = u
+            np.add(add[j], held, out=ctrl)
+            if step % sample_every == 0:
+                s = step // sample_every
+                rec_qpos[s] = qpos
+                rec_qvel[s] = qvel
+                rec_ctrl[s] = ctrl
+                rec_acc[s] = acc[j]
+            batch.step()
+        bar.update(nb)
+    bar.close()
+
+    def per_path(a: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(a.transpose(1, 0, 2))
+
+    coords = model.coordinates
+    qp, qv, cu = per_path(rec_qpos), per_path(rec_qvel), per_path(rec_ctrl)
+    metadata = {
+        **model.describe(),
+        "controller": ctrl_obj.describe(),
+        "perturbation": None if perturbation is None else perturbation.describe(),
+        "seed": seed,
+        "dt": dt,
+        "duration": duration,
+        "sample_rate": float(sample_rate),
+        "control_rate": None if control_rate is None else float(control_rate),
+        "n_paths": n,
+        "versions": versions(),
+    }
+    return Trajectory(
+        model=model.name,
+        time=np.arange(n_samples) * (sample_every * dt),
+        paths=path_ids.copy(),
+        qpos=qp,
+        qvel=qv,
+        ctrl=cu,
+        base_acc=per_path(rec_acc),
+        state=coords.paper_state(qp, qv),
+        forces=coords.forces_from_ctrl(cu),
+        final_qpos=qpos.copy(),
+        final_qvel=qvel.copy(),
+        joint_names=model.joint_names,
+        actuator_names=model.actuator_names,
+        state_names=coords.state_names,
+        force_names=coords.force_names,
+        base_names=base.names,
+        metadata=metadata,
+    )

@@ -1,0 +1,138 @@
+"""Model definitions and the loaded-model object every other layer works with."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from ..base import PrescribedBase
+from ..coordinates import JointCoordinates
+from ..errors import PostureError
+
+_SOURCE_MODELS = Path(__file__).resolve().parents[2] / "models"
+_INSTALLED_MODELS = Path(__file__).resolve().parents[1] / "mjcf"
+
+
+def model_dir() -> Path:
+    """Folder holding the MJCF files: ``posture_mj/mjcf`` in a wheel, ``models/`` in a checkout."""
+    for folder in (_INSTALLED_MODELS, _SOURCE_MODELS):
+        if folder.is_dir() and any(folder.glob("*.xml")):
+            return folder
+    raise PostureError(f"MJCF folder not found (looked in {_INSTALLED_MODELS} and {_SOURCE_MODELS})")
+
+
+@dataclass(frozen=True)
+class ModelDef:
+    """How to build one named model.
+
+    Attributes
+    ----------
+    name
+        Registry name (``load_model(name)``).
+    xml
+        File name of the default subject's MJCF in :func:`model_dir`.
+    summary
+        One line for ``posture-mj models``.
+    defaults
+        Parameter defaults (the default subject the XML encodes).
+    build
+        ``build(spec, params) -> derived`` edits the spec for the (complete) parameter dict and
+        returns the derived quantities (segment masses, lengths, ...) to store as metadata.
+    coordinates
+        ``coordinates(mjmodel) -> JointCoordinates`` of the paper.
+    base_joints
+        Joints driven as a prescribed-acceleration base.
+    default_dt
+        Physics time step of the paper's simulations (s).
+    default_controller
+        Registry name of the paper's controller.
+    fall_angle
+        Absolute paper angle (rad) beyond which a path counts as fallen.
+    """
+
+    name: str
+    xml: str
+    summary: str
+    defaults: Mapping[str, float]
+    build: Callable[[mujoco.MjSpec, dict[str, float]], dict[str, float]]
+    coordinates: Callable[[mujoco.MjModel], JointCoordinates]
+    base_joints: tuple[str, ...]
+    default_dt: float
+    default_controller: str
+    fall_angle: float = np.pi / 2
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def path(self) -> Path:
+        return model_dir() / self.xml
+
+
+class PostureModel:
+    """A compiled model with what the engine, the controllers and the analysis need.
+
+    Attributes
+    ----------
+    name : str
+        Registry name.
+    mjmodel : mujoco.MjModel
+        The compiled model (its ``opt.timestep`` is the default physics step).
+    params : dict
+        Parameters the model was built with (user values merged over the defaults).
+    derived : dict
+        Derived quantities (segment masses, lengths, inertias; SI units).
+    coordinates : JointCoordinates
+        Map to the paper's coordinates and generalised forces.
+    base : PrescribedBase
+        The prescribed-acceleration base joints.
+    joint_actuators : numpy.ndarray of int
+        Actuators a controller drives (all but the base motors), in the model's order.
+    """
+
+    def __init__(
+        self,
+        definition: ModelDef,
+        mjmodel: mujoco.MjModel,
+        params: dict[str, float],
+        derived: dict[str, float],
+    ) -> None:
+        self.definition = definition
+        self.name = definition.name
+        self.mjmodel = mjmodel
+        self.params = params
+        self.derived = derived
+        self.coordinates = definition.coordinates(mjmodel)
+        self.base = PrescribedBase(mjmodel, definition.base_joints)
+        base_ids = set(self.base.actuator_ids.tolist())
+        self.joint_actuators = np.array([a for a in range(mjmodel.nu) if a not in base_ids], int)
+        self.default_dt = definition.default_dt
+        self.default_controller = definition.default_controller
+        self.fall_angle = definition.fall_angle
+
+    def names(self, kind: mujoco.mjtObj, count: int) -> tuple[str, ...]:
+        """Names of all objects of one kind, in id order."""
+        return tuple(mujoco.mj_id2name(self.mjmodel, kind, i) or "" for i in range(count))
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self.names(mujoco.mjtObj.mjOBJ_JOINT, self.mjmodel.njnt)
+
+    @property
+    def actuator_names(self) -> tuple[str, ...]:
+        return self.names(mujoco.mjtObj.mjOBJ_ACTUATOR, self.mjmodel.nu)
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-serialisable description, stored in every trajectory's metadata."""
+        return {
+            "model": self.name,
+            "params": dict(self.params),
+            "derived": dict(self.derived),
+            "xml": self.definition.xml,
+        }
+
+    def __repr__(self) -> str:
+        return f"PostureModel({self.name!r}, nq={self.mjmodel.nq}, nu={self.mjmodel.nu})"

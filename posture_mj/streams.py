@@ -1,0 +1,61 @@
+"""Per-path random streams.
+
+Every random number a rollout uses comes from a generator seeded by ``(seed, path, stream)``
+alone, so a path's noise (and therefore its trajectory) is the same whatever the number of
+paths, the thread count or the chunking of a study.  Separate streams for the platform and the
+controller let a study switch controller noise off while keeping the same platform path (the
+indirect identification approach needs exactly that).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from .errors import PostureError
+
+#: Stream of the prescribed base (platform) acceleration noise.
+PLATFORM = 0
+#: Stream of the controller (torque) noise.
+CONTROLLER = 1
+#: Stream for random initial states.
+INITIAL = 2
+
+
+def check_seed(seed: object) -> int:
+    """Validate a seed: a non-negative integer."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise PostureError(f"seed must be a non-negative integer, got {seed!r}")
+    return int(seed)
+
+
+def path_generator(seed: int, path: int, stream: int) -> np.random.Generator:
+    """The generator of one path's stream."""
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, path, stream])))
+
+
+class PathStreams:
+    """One generator per path for one stream; draws are consumed step by step.
+
+    Drawing ``(n_steps, k)`` numbers at once yields the same numbers as drawing them step by
+    step, so blocks of any length give identical noise.
+    """
+
+    def __init__(self, seed: int, paths: Sequence[int], stream: int) -> None:
+        self.seed = check_seed(seed)
+        self.paths = np.asarray(paths, dtype=int)
+        self.stream = stream
+        self._gens = [path_generator(self.seed, int(p), stream) for p in self.paths]
+
+    @property
+    def n_paths(self) -> int:
+        return len(self._gens)
+
+    def standard_normal(self, n_steps: int, k: int, out: np.ndarray | None = None) -> np.ndarray:
+        """``(n_steps, n_paths, k)`` standard normal numbers, each path from its own stream."""
+        if out is None:
+            out = np.empty((n_steps, self.n_paths, k))
+        for i, gen in enumerate(self._gens):
+            out[:, i, :] = gen.standard_normal((n_steps, k))
+        return out

@@ -1,0 +1,154 @@
+"""Recorded rollouts: :class:`Trajectory` and its ``.npz`` file format (no pickles)."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import PostureError
+
+FORMAT = "posture_mj.trajectory"
+FORMAT_VERSION = 1
+
+_ARRAYS = ("time", "paths", "qpos", "qvel", "ctrl", "base_acc", "state", "forces",
+           "final_qpos", "final_qvel")
+_NAMES = ("joint_names", "actuator_names", "state_names", "force_names", "base_names")
+
+
+@dataclass
+class Trajectory:
+    """Sampled states and controls of ``n_paths`` paths of one model.
+
+    Arrays are indexed ``[path, sample, ...]``.  Sample ``k`` holds the state at
+    ``time[k] = k / sample_rate`` and the controls applied over the physics step that starts
+    there (computed from that state), so ``forces[:, k]`` and ``state[:, k]`` pair up as a
+    controller's input and output do.  The state at the end of the run is ``final_qpos`` /
+    ``final_qvel``.
+
+    Attributes
+    ----------
+    model : str
+        Registry name of the model.
+    time : (n_samples,) s
+    paths : (n_paths,) global path indices (the random streams' path numbers)
+    qpos, qvel : (n_paths, n_samples, nq / nv) MuJoCo generalised positions and velocities
+    ctrl : (n_paths, n_samples, nu) actuator controls, noise included (for a prescribed base
+        motor the control is proportional to the base acceleration)
+    base_acc : (n_paths, n_samples, n_base) prescribed base accelerations (m/s^2 or rad/s^2)
+    state : (n_paths, n_samples, n_state) paper state (e.g. ``[theta1, theta1dot, ...]``)
+    forces : (n_paths, n_samples, n_force) paper generalised forces (e.g. ``T1, T2``; N m)
+    final_qpos, final_qvel : (n_paths, nq / nv) state at the end of the run
+    joint_names, actuator_names, state_names, force_names, base_names : names of the columns
+    metadata : dict
+        Model parameters, controller, perturbation, seed, dt, rates, versions.
+    """
+
+    model: str
+    time: np.ndarray
+    paths: np.ndarray
+    qpos: np.ndarray
+    qvel: np.ndarray
+    ctrl: np.ndarray
+    base_acc: np.ndarray
+    state: np.ndarray
+    forces: np.ndarray
+    final_qpos: np.ndarray
+    final_qvel: np.ndarray
+    joint_names: tuple[str, ...]
+    actuator_names: tuple[str, ...]
+    state_names: tuple[str, ...]
+    force_names: tuple[str, ...]
+    base_names: tuple[str, ...]
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_paths(self) -> int:
+        return self.qpos.shape[0]
+
+    @property
+    def n_samples(self) -> int:
+        return self.time.shape[0]
+
+    def column(self, name: str) -> np.ndarray:
+        """``(n_paths, n_samples)`` series of a paper state or force, by name (e.g. ``theta1``)."""
+        if name in self.state_names:
+            return self.state[:, :, self.state_names.index(name)]
+        if name in self.force_names:
+            return self.forces[:, :, self.force_names.index(name)]
+        raise PostureError(
+            f"unknown column {name!r}; available: {', '.join(self.state_names + self.force_names)}"
+        )
+
+    def summary(self) -> dict[str, Any]:
+        """Per-column statistics over all paths (JSON-serialisable)."""
+        out: dict[str, Any] = {
+            "model": self.model,
+            "n_paths": self.n_paths,
+            "duration": float(self.metadata.get("duration", np.nan)),
+            "n_samples": self.n_samples,
+        }
+        cols = {}
+        for name in self.state_names + self.force_names:
+            x = self.column(name)
+            cols[name] = {
+                "rms": float(np.sqrt(np.mean(x**2))),
+                "max_abs": float(np.max(np.abs(x))),
+                "mean": float(np.mean(x)),
+                "std": float(np.std(x)),
+            }
+        out["columns"] = cols
+        return out
+
+    # -- files ---------------------------------------------------------------------------
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write ``path`` (``.npz``) atomically: a temporary file renamed into place."""
+        path = Path(path)
+        if path.suffix != ".npz":
+            raise PostureError(f"trajectory files end in .npz, got {path.name!r}")
+        arrays: dict[str, np.ndarray] = {name: getattr(self, name) for name in _ARRAYS}
+        for name in _NAMES:
+            arrays[name] = np.array(getattr(self, name), dtype=str)
+        arrays["format"] = np.array(FORMAT)
+        arrays["format_version"] = np.array(FORMAT_VERSION)
+        arrays["model"] = np.array(self.model)
+        arrays["metadata"] = np.array(json.dumps(self.metadata))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".npz", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez(fh, **arrays)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> Trajectory:
+        """Read a file written by :meth:`save`; a corrupt or foreign file raises PostureError."""
+        path = Path(path)
+        if not path.is_file():
+            raise PostureError(f"trajectory file {str(path)!r} does not exist")
+        try:
+            with np.load(path, allow_pickle=False) as f:
+                data = {k: f[k] for k in f.files}
+        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+            raise PostureError(f"{path.name}: not a readable .npz trajectory ({exc})") from None
+        if str(data.get("format", "")) != FORMAT:
+            raise PostureError(f"{path.name}: not a posture_mj trajectory file")
+        if int(data["format_version"]) > FORMAT_VERSION:
+            raise PostureError(f"{path.name}: format version {int(data['format_version'])} is "
+                               f"newer than this posture_mj reads ({FORMAT_VERSION})")
+        missing = [k for k in _ARRAYS + _NAMES if k not in data]
+        if missing:
+            raise PostureError(f"{path.name}: trajectory file lacks {', '.join(missing)}")
+        kwargs: dict[str, Any] = {k: data[k] for k in _ARRAYS}
+        kwargs.update({k: tuple(str(x) for x in data[k]) for k in _NAMES})
+        return cls(model=str(data["model"]), metadata=json.loads(str(data["metadata"])), **kwargs)
