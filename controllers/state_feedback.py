@@ -68,7 +68,8 @@ class StateFeedback(Controller):
             if model.name not in DEFAULT_GAINS:
                 raise PostureError(
                     f"state_feedback has no default gains for model {model.name!r} "
-                    f"(defaults for: {', '.join(DEFAULT_GAINS)}); pass gains of shape ({n}, {2 * n})"
+                    f"(defaults for: {', '.join(DEFAULT_GAINS)}); "
+                    f"pass gains of shape ({n}, {2 * n})"
                 )
             gains = DEFAULT_GAINS[model.name]
         self.gains = _matrix_param("gains", gains, (n, 2 * n))
@@ -90,7 +91,8 @@ class StateFeedback(Controller):
         order = list(model.joint_actuators)
         missing = [a for a in coords.actuator_ids if a not in order]
         if missing:
-            raise PostureError("state_feedback needs the coordinate actuators to be joint actuators")
+            raise PostureError(
+                "state_feedback needs the coordinate actuators to be joint actuators")
         self._columns = np.array([order.index(a) for a in coords.actuator_ids], dtype=int)
         self._identity_columns = np.array_equal(self._columns, np.arange(self.n_controls))
         self._qpos_ids = coords.qpos_ids

@@ -63,8 +63,8 @@
   <worldbody>
     <light name="key" pos="2 -3 4" dir="-0.4 0.6 -0.7" directional="true" diffuse="0.6 0.6 0.6"/>
     <geom name="floor" class="visual" type="plane" pos="0 0 -0.05" size="0 0 0.05" material="grid"/>
-    <camera name="side" mode="trackcom" pos="0 -4.2 1.0" xyaxes="1 0 0 0 0 1"/>
-    <camera name="front" mode="trackcom" pos="4.2 0 1.0" xyaxes="0 1 0 0 0 1"/>
+    <camera name="side" mode="trackcom" pos="0 -3.0 0.9" xyaxes="1 0 0 0 0 1"/>
+    <camera name="front" mode="trackcom" pos="3.0 0 0.9" xyaxes="0 1 0 0 0 1"/>
 
     <body name="platform" pos="0 0 0">
       <!-- prescribed-acceleration base: see the comment at the top of this file -->

@@ -26,6 +26,8 @@ import numpy as np
 
 from .errors import PostureError
 
+_ONE_DOF = (int(mujoco.mjtJoint.mjJNT_SLIDE), int(mujoco.mjtJoint.mjJNT_HINGE))
+
 #: Smallest ratio armature / carried mass accepted for a prescribed base joint.
 MIN_ARMATURE_RATIO = 1e8
 
@@ -56,12 +58,12 @@ class PrescribedBase:
         mujoco.mj_forward(model, data)
         full = np.zeros((model.nv, model.nv))
         mujoco.mj_fullM(model, data, full)
-        act_ids, scale, dofs = [], [], []
+        act_ids, scale, dofs, qadr = [], [], [], []
         for name in self.names:
             jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
             if jid < 0:
                 raise PostureError(f"prescribed base joint {name!r} is not in the model")
-            if int(model.jnt_type[jid]) not in (int(mujoco.mjtJoint.mjJNT_SLIDE), int(mujoco.mjtJoint.mjJNT_HINGE)):
+            if int(model.jnt_type[jid]) not in _ONE_DOF:
                 raise PostureError(f"prescribed base joint {name!r} must be a slide or hinge joint")
             dof = model.jnt_dofadr[jid]
             carried = full[dof, dof] - model.dof_armature[dof]
@@ -83,8 +85,10 @@ class PrescribedBase:
             act_ids.append(acts[0])
             scale.append(full[dof, dof] / gear)
             dofs.append(dof)
+            qadr.append(model.jnt_qposadr[jid])
         self.actuator_ids = np.array(act_ids, dtype=int)
         self.dof_ids = np.array(dofs, dtype=int)
+        self.qpos_ids = np.array(qadr, dtype=int)
         self.scale = np.array(scale, dtype=float)
 
     @property

@@ -86,7 +86,8 @@ class JointCoordinates:
         self.gear = np.array(gears, dtype=float)
         rate = [name + "dot" for name in self.coordinate_names]
         if layout == "interleaved":
-            self.state_names = tuple(x for pair in zip(self.coordinate_names, rate) for x in pair)
+            pairs = zip(self.coordinate_names, rate, strict=True)
+            self.state_names = tuple(x for pair in pairs for x in pair)
         else:
             self.state_names = self.coordinate_names + tuple(rate)
 
@@ -116,7 +117,7 @@ class JointCoordinates:
         return x[..., : self.n], x[..., self.n :]
 
     def paper_state(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
-        """Paper state (``..., 2n``) from MuJoCo ``qpos`` (``..., nq``) and ``qvel`` (``..., nv``)."""
+        """Paper state (``..., 2n``) from MuJoCo ``qpos`` (``..., nq``), ``qvel`` (``..., nv``)."""
         q = apply_matrix(np.asarray(qpos)[..., self.qpos_ids], self.matrix)
         qd = apply_matrix(np.asarray(qvel)[..., self.dof_ids], self.matrix)
         return self._pack(q, qd)

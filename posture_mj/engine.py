@@ -294,6 +294,7 @@ def simulate(
         qvel=qv,
         ctrl=cu,
         base_acc=per_path(rec_acc),
+        base_pos=qp[:, :, base.qpos_ids],
         state=coords.paper_state(qp, qv),
         forces=coords.forces_from_ctrl(cu),
         final_qpos=qpos.copy(),

@@ -17,7 +17,7 @@ from .errors import PostureError
 FORMAT = "posture_mj.trajectory"
 FORMAT_VERSION = 1
 
-_ARRAYS = ("time", "paths", "qpos", "qvel", "ctrl", "base_acc", "state", "forces",
+_ARRAYS = ("time", "paths", "qpos", "qvel", "ctrl", "base_acc", "base_pos", "state", "forces",
            "final_qpos", "final_qvel")
 _NAMES = ("joint_names", "actuator_names", "state_names", "force_names", "base_names")
 
@@ -42,6 +42,7 @@ class Trajectory:
     ctrl : (n_paths, n_samples, nu) actuator controls, noise included (for a prescribed base
         motor the control is proportional to the base acceleration)
     base_acc : (n_paths, n_samples, n_base) prescribed base accelerations (m/s^2 or rad/s^2)
+    base_pos : (n_paths, n_samples, n_base) base joint positions (m or rad)
     state : (n_paths, n_samples, n_state) paper state (e.g. ``[theta1, theta1dot, ...]``)
     forces : (n_paths, n_samples, n_force) paper generalised forces (e.g. ``T1, T2``; N m)
     final_qpos, final_qvel : (n_paths, nq / nv) state at the end of the run
@@ -57,6 +58,7 @@ class Trajectory:
     qvel: np.ndarray
     ctrl: np.ndarray
     base_acc: np.ndarray
+    base_pos: np.ndarray
     state: np.ndarray
     forces: np.ndarray
     final_qpos: np.ndarray

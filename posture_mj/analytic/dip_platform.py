@@ -42,7 +42,8 @@ class DipParameters:
     @classmethod
     def from_derived(cls, derived: dict[str, float]) -> DipParameters:
         """From ``load_model("dip_platform").derived``."""
-        return cls(**{k: derived[k] for k in ("m1", "m2", "L1", "L2", "lc1", "lc2", "J1", "J2", "g")})
+        keys = ("m1", "m2", "L1", "L2", "lc1", "lc2", "J1", "J2", "g")
+        return cls(**{k: derived[k] for k in keys})
 
     def h(self) -> np.ndarray:
         """``[h1, ..., h7]`` of eq. (A-7)."""
@@ -93,7 +94,8 @@ def accelerations(x: np.ndarray, torques: np.ndarray, w: np.ndarray, p: DipParam
     """
     x = np.asarray(x)
     th1, dth1, th2, dth2 = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
-    rhs = torques - bias(th1, th2, dth1, dth2, p) - platform_coupling(th1, th2, p) * np.asarray(w)[..., None]
+    coupling = platform_coupling(th1, th2, p) * np.asarray(w)[..., None]
+    rhs = torques - bias(th1, th2, dth1, dth2, p) - coupling
     if solver == "solve":
         return np.linalg.solve(mass_matrix(th1, th2, p), rhs[..., None])[..., 0]
     h = p.h()

@@ -77,7 +77,8 @@ def load_model(name: str | PostureModel, **params: float) -> PostureModel:
     try:
         mjmodel = spec.compile()
     except ValueError as exc:  # MuJoCo's compile errors
-        raise PostureError(f"model {name!r} does not compile with these parameters: {exc}") from None
+        raise PostureError(f"model {name!r} does not compile with these parameters: {exc}") \
+            from None
     return PostureModel(definition, mjmodel, full, derived)
 
 

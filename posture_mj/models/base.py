@@ -23,7 +23,7 @@ def model_dir() -> Path:
     for folder in (_INSTALLED_MODELS, _SOURCE_MODELS):
         if folder.is_dir() and any(folder.glob("*.xml")):
             return folder
-    raise PostureError(f"MJCF folder not found (looked in {_INSTALLED_MODELS} and {_SOURCE_MODELS})")
+    raise PostureError(f"MJCF folder not found (looked in {_INSTALLED_MODELS}, {_SOURCE_MODELS})")
 
 
 @dataclass(frozen=True)

@@ -84,9 +84,9 @@ def _build(spec: mujoco.MjSpec, params: dict[str, float]) -> dict[str, float]:
             raise PostureError(f"dip_platform {frac} must be < 1 (CoM inside the segment)")
     size = params["body_height"] / DEFAULTS["body_height"]  # visual scale only
     spec.option.gravity = [0.0, 0.0, -p["g"]]
-    for body, mass, length, com, inertia in (
-        ("leg", p["m1"], p["L1"], p["lc1"], p["J1"]),
-        ("trunk", p["m2"], p["L2"], p["lc2"], p["J2"]),
+    for body, mass, com, inertia in (
+        ("leg", p["m1"], p["lc1"], p["J1"]),
+        ("trunk", p["m2"], p["lc2"], p["J2"]),
     ):
         b = spec.body(body)
         b.mass = mass

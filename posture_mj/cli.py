@@ -1,0 +1,227 @@
+"""The ``posture-mj`` command line.
+
+Bad input prints one line ``posture-mj: error: ...`` and exits with status 2 (``--debug`` shows
+the traceback instead).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from .errors import PostureError
+
+
+def _key_values(items: Sequence[str] | None, what: str) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items or ():
+        key, eq, value = item.partition("=")
+        if not eq or not key:
+            raise PostureError(f"{what} {item!r} is not key=value")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
+
+
+def _cmd_models(args: argparse.Namespace) -> int:
+    from .models import available_models, model_definition
+
+    for name in available_models():
+        d = model_definition(name)
+        print(f"{name:16s} {d.summary}")
+        if args.verbose:
+            for k, v in d.defaults.items():
+                print(f"    {k} = {v:g}")
+    return 0
+
+
+def _cmd_controllers(args: argparse.Namespace) -> int:
+    from . import controllers
+
+    for name in controllers.available():
+        factory = controllers._REGISTRY[name]
+        doc = (factory.__doc__ or "").strip().splitlines()
+        print(f"{name:16s} {doc[0] if doc else ''}")
+    return 0
+
+
+def _perturbation(args: argparse.Namespace):
+    from .perturbations import WhiteNoise, parse_perturbation
+
+    parts = []
+    if args.sigma_w:
+        parts.append(WhiteNoise(args.sigma_w))
+    if args.perturbation:
+        parts.append(parse_perturbation(args.perturbation))
+    if not parts:
+        return None
+    total = parts[0]
+    for p in parts[1:]:
+        total = total + p
+    return total
+
+
+def run_simulation(args: argparse.Namespace, out: Path) -> dict[str, Any]:
+    """Simulate as the ``simulate`` command does; write the trajectory, summary and figure."""
+    from .engine import simulate
+    from .models import load_model
+    from .plotting import plot_trajectory
+
+    model = load_model(args.model, **_key_values(args.model_param, "--model-param"))
+    cparams = _key_values(args.controller_param, "--controller-param")
+    if args.sigma_v is not None:
+        cparams["noise_std"] = args.sigma_v
+    start = time.perf_counter()
+    traj = simulate(
+        model,
+        args.controller,
+        duration=args.duration,
+        dt=args.dt,
+        n_paths=args.n_paths,
+        seed=args.seed,
+        perturbation=_perturbation(args),
+        sample_rate=args.sample_rate,
+        control_rate=args.control_rate,
+        n_threads=args.threads,
+        controller_params=cparams or None,
+        progress=False if args.quiet else None,
+    )
+    wall = time.perf_counter() - start
+    out.mkdir(parents=True, exist_ok=True)
+    traj_path = traj.save(out / "trajectory.npz")
+    fig = plot_trajectory(traj, out / f"{model.name}.png")
+    n_steps = round(traj.metadata["duration"] / traj.metadata["dt"])
+    summary = traj.summary()
+    summary.update({
+        "wall_time_s": wall,
+        "us_per_path_step": 1e6 * wall / (n_steps * traj.n_paths),
+        "controller": traj.metadata["controller"],
+        "perturbation": traj.metadata["perturbation"],
+        "seed": traj.metadata["seed"],
+        "dt": traj.metadata["dt"],
+        "files": {"trajectory": traj_path.name, "figure": fig.name},
+    })
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    summary = run_simulation(args, out)
+    if not args.quiet:
+        cols = summary["columns"]
+        peaks = ", ".join(f"{k} {v['max_abs']:.4g}" for k, v in cols.items()
+                          if not k.endswith("dot"))
+        print(f"{summary['model']}: {summary['n_paths']} paths x {summary['duration']:g} s in "
+              f"{summary['wall_time_s']:.1f} s ({summary['us_per_path_step']:.2f} us/path-step)")
+        print(f"  peak |value|: {peaks}")
+        print(f"  wrote {out / 'trajectory.npz'}, {out / 'summary.json'}, "
+              f"{out / summary['files']['figure']}")
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    print("posture-mj demo: double inverted pendulum on a noisy platform "
+          "(Askarian & van den Bogert, sigma_w = 0.4, sigma_v = 0.5)")
+    sim = argparse.Namespace(
+        model="dip_platform", controller=None, duration=20.0, dt=None, n_paths=8, seed=1,
+        sigma_w=0.4, sigma_v=None, perturbation=None, sample_rate=100.0, control_rate=None,
+        threads=None, model_param=None, controller_param=None, quiet=args.quiet)
+    sim_out = out / "dip_platform"
+    summary = run_simulation(sim, sim_out)
+    th = summary["columns"]
+    print(f"  {summary['n_paths']} paths x {summary['duration']:g} s in "
+          f"{summary['wall_time_s']:.1f} s; peak |theta1| = {th['theta1']['max_abs']:.3f} rad, "
+          f"|theta2| = {th['theta2']['max_abs']:.3f} rad")
+    print(f"  wrote {sim_out}/trajectory.npz, summary.json, dip_platform.png")
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import run_benchmarks
+
+    run_benchmarks(quick=args.quick, json_path=args.json, n_threads=args.threads)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="posture-mj",
+        description="MuJoCo standing-balance models, controllers and batched rollouts.",
+    )
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("models", help="list the models")
+    p.add_argument("-v", "--verbose", action="store_true", help="show the parameters")
+    p.set_defaults(func=_cmd_models)
+
+    p = sub.add_parser("controllers", help="list the controllers (built-in and plugins)")
+    p.set_defaults(func=_cmd_controllers)
+
+    p = sub.add_parser("simulate", help="simulate a model; write trajectory.npz, summary.json, PNG")
+    p.add_argument("model", help="model name (see `posture-mj models`)")
+    p.add_argument("--controller", default=None, help="controller name (default: the paper's)")
+    p.add_argument("--duration", type=float, default=10.0, help="simulated time, s (10)")
+    p.add_argument("--dt", type=float, default=None, help="physics step, s (model default)")
+    p.add_argument("--n-paths", type=int, default=8, help="number of paths (8)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    p.add_argument("--sigma-w", type=float, default=0.0,
+                   help="white-noise platform acceleration, m s^-2 sqrt(Hz) (0)")
+    p.add_argument("--sigma-v", type=float, default=None,
+                   help="controller noise on the generalised forces, N m sqrt(s) "
+                        "(controller default)")
+    p.add_argument("--perturbation", default=None,
+                   help="base signal, e.g. 'sine:amplitude=1,frequency=0.5' or "
+                        "'step:amplitude=1,time=2'; '+' adds signals")
+    p.add_argument("--sample-rate", type=float, default=100.0, help="recording rate, Hz (100)")
+    p.add_argument("--control-rate", type=float, default=None,
+                   help="controller rate, Hz (physics rate)")
+    p.add_argument("--threads", type=int, default=None, help="threads (all CPUs)")
+    p.add_argument("--model-param", action="append", metavar="KEY=VALUE",
+                   help="model parameter, e.g. body_mass=70 (repeatable)")
+    p.add_argument("--controller-param", action="append", metavar="KEY=VALUE",
+                   help="controller parameter, JSON value, e.g. "
+                        "'gains=[[950,185,175,50],[45,60,290,26]]' (repeatable)")
+    p.add_argument("--out", default="out/simulate", help="output folder (out/simulate)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar or report")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("demo", help="the quick-start job: simulations and figures under out/")
+    p.add_argument("--out", default="out", help="output folder (out)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_demo)
+
+    p = sub.add_parser("bench", help="rollout benchmarks against peers (us per path-step)")
+    p.add_argument("--quick", action="store_true", help="short runs (about a minute)")
+    p.add_argument("--json", default=None, help="write the results to this JSON file")
+    p.add_argument("--threads", type=int, default=None, help="threads for the engine (all CPUs)")
+    p.set_defaults(func=_cmd_bench)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except PostureError as exc:
+        if args.debug:
+            raise
+        print(f"posture-mj: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("posture-mj: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,167 @@
+"""Engine behaviour: determinism, noise definition, control decimation, coordinates, files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import posture_mj as pm
+from posture_mj import perturbations as pert
+from posture_mj.linalg import apply_matrix
+
+WHITE = pert.WhiteNoise(0.4)
+
+
+def _run(dip, **kw):
+    base = dict(duration=0.5, seed=5, perturbation=WHITE, progress=False)
+    base.update(kw)
+    return pm.simulate(dip, **base)
+
+
+def test_same_seed_bit_identical_across_batch_size_threads_and_chunking(dip):
+    full = _run(dip, n_paths=6, n_threads=2)
+    one_thread = _run(dip, n_paths=6, n_threads=1)
+    assert np.array_equal(full.qpos, one_thread.qpos)
+    assert np.array_equal(full.ctrl, one_thread.ctrl)
+    chunks = [_run(dip, paths=[0, 1, 2, 3]), _run(dip, paths=[4, 5])]
+    assert np.array_equal(np.concatenate([c.qpos for c in chunks]), full.qpos)
+    assert np.array_equal(np.concatenate([c.forces for c in chunks]), full.forces)
+    alone = _run(dip, paths=[3], n_threads=1)
+    assert np.array_equal(alone.qvel[0], full.qvel[3])
+    assert np.array_equal(alone.final_qpos[0], full.final_qpos[3])
+
+
+def test_different_seeds_and_paths_differ(dip):
+    a = _run(dip, n_paths=2)
+    b = _run(dip, n_paths=2, seed=6)
+    assert not np.array_equal(a.qpos, b.qpos)
+    assert not np.array_equal(a.qpos[0], a.qpos[1])
+
+
+def test_controller_noise_off_keeps_the_platform_path(dip):
+    noisy = _run(dip, n_paths=2)
+    quiet = _run(dip, n_paths=2, controller_params={"noise_std": 0.0})
+    assert np.array_equal(noisy.base_acc, quiet.base_acc)
+    assert not np.array_equal(noisy.qpos, quiet.qpos)
+
+
+def test_white_noise_has_the_papers_intensity(dip):
+    """W = N(0, sigma)/sqrt(dt) per step: the platform velocity is Brownian, Var v(t) = s^2 t."""
+    sigma, duration = 0.4, 1.0
+    traj = pm.simulate(dip, "passive", duration=duration, n_paths=400, seed=1,
+                       perturbation=pert.WhiteNoise(sigma), sample_rate=10, progress=False)
+    v = traj.final_qvel[:, 0]
+    var = np.var(v)
+    # chi-square spread for 400 samples: about 7% (1 sd)
+    assert var == pytest.approx(sigma**2 * duration, rel=0.25)
+    assert np.std(traj.base_acc) == pytest.approx(sigma / np.sqrt(1e-4), rel=0.05)
+
+
+def test_control_rate_zero_order_hold_keeps_noise_per_step(dip):
+    traj = _run(dip, n_paths=1, control_rate=1000.0, sample_rate=10000.0,
+                controller_params={"noise_std": 0.0}, duration=0.01)
+    u = traj.ctrl[0, :, 1]
+    held = u.reshape(-1, 10)
+    assert np.all(held == held[:, :1])  # constant within each 1 ms
+    noisy = _run(dip, n_paths=1, control_rate=1000.0, sample_rate=10000.0, duration=0.01)
+    blocks = noisy.ctrl[0, :, 1].reshape(-1, 10)
+    assert np.all(np.std(blocks, axis=1) > 0)  # the noise changes every physics step
+    with pytest.raises(pm.PostureError, match="does not divide"):
+        _run(dip, control_rate=300.0)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(n_paths=0), "n_paths"),
+        (dict(duration=-1.0), "duration"),
+        (dict(dt=0.0), "dt"),
+        (dict(sample_rate=333.0), "sample_rate"),
+        (dict(seed=-1), "seed"),
+        (dict(initial_state=[0.1, 0.0]), "initial_state"),
+        (dict(controller="nope"), "available"),
+        (dict(controller_params={"gains": np.ones((3, 4))}), "shape"),
+        (dict(controller_params={"gains": np.full((2, 4), np.nan)}), "finite"),
+        (dict(duration=0.005), "sample periods"),
+    ],
+)
+def test_bad_input_is_one_clear_error(dip, kwargs, match):
+    with pytest.raises(pm.PostureError, match=match):
+        _run(dip, **kwargs)
+
+
+def test_signals():
+    t = np.arange(5) * 0.1
+    names = ("platform",)
+    s = pert.Sinusoid(2.0, 1.0, 0.5).acceleration(t, 0.1, names, None, np.arange(1))
+    np.testing.assert_allclose(s[:, 0, 0], 2.0 * np.sin(2 * np.pi * t + 0.5))
+    step = pert.Step(1.0, 0.2).acceleration(t, 0.1, names, None, np.arange(1))[:, 0, 0]
+    np.testing.assert_array_equal(step, [0, 0, 1, 1, 1])
+    ramp = pert.Ramp(1.0, 0.1, 0.3).acceleration(t, 0.1, names, None, np.arange(1))[:, 0, 0]
+    np.testing.assert_allclose(ramp, [0, 0, 0.5, 1, 1])
+    sos = pert.SumOfSines([1.0, 0.5], [1.0, 3.0]).acceleration(t, 0.1, names, None, [0])
+    np.testing.assert_allclose(sos[:, 0, 0], np.sin(2 * np.pi * t) + 0.5 * np.sin(6 * np.pi * t))
+    samples = pert.Samples(np.array([0.0, 1.0, 4.0]), rate=5.0)  # at t = 0, 0.2, 0.4
+    got = samples.acceleration(t, 0.1, names, None, np.arange(1))[:, 0, 0]
+    np.testing.assert_allclose(got, [0, 0.5, 1.0, 2.5, 4.0])
+    parsed = pert.parse_perturbation("white:sigma=0.4+sine:amplitude=1,frequency=2")
+    assert parsed.stochastic and len(parsed.parts) == 2
+    with pytest.raises(pm.PostureError, match="available"):
+        pert.parse_perturbation("wobble:x=1")
+
+
+def test_user_samples_drive_the_platform(dip):
+    values = np.linspace(0.0, 1.0, 51)  # 0..1 m/s^2 over 0.5 s at 100 Hz
+    traj = _run(dip, n_paths=1, perturbation=pert.Samples(values, rate=100.0),
+                sample_rate=100.0)
+    np.testing.assert_allclose(traj.base_acc[0, :, 0], values[:-1], atol=1e-12)
+    with pytest.raises(pm.PostureError, match="covers"):
+        _run(dip, perturbation=pert.Samples(values[:10], rate=100.0))
+
+
+def test_coordinate_maps_round_trip_and_paper_torques(dip):
+    c = dip.coordinates
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(7, 4))
+    q, qd = c.joint_state(x)
+    qpos = np.zeros((7, 3))
+    qvel = np.zeros((7, 3))
+    qpos[:, c.qpos_ids], qvel[:, c.dof_ids] = q, qd
+    np.testing.assert_allclose(c.paper_state(qpos, qvel), x, atol=1e-15)
+    np.testing.assert_allclose(q[:, 1], x[:, 2] - x[:, 0])  # hip = theta2 - theta1
+    tau = rng.normal(size=(7, 2))
+    f = c.paper_forces(tau)
+    np.testing.assert_allclose(f[:, 0], tau[:, 0] - tau[:, 1])  # T1 = tau_ankle - tau_hip
+    np.testing.assert_allclose(f[:, 1], tau[:, 1])  # T2 = tau_hip
+    np.testing.assert_allclose(c.joint_torques(f), tau, atol=1e-12)
+    # power is invariant: T . thetadot = tau . qdot
+    np.testing.assert_allclose((f * x[:, 1::2]).sum(1), (tau * qd).sum(1), atol=1e-12)
+
+
+def test_apply_matrix_is_independent_of_batch_size():
+    rng = np.random.default_rng(1)
+    a = rng.normal(size=(3, 5))
+    x = rng.normal(size=(1000, 5))
+    full = apply_matrix(x, a)
+    np.testing.assert_allclose(full, x @ a.T, rtol=1e-13, atol=1e-14)
+    for n in (1, 7, 333):
+        assert np.array_equal(apply_matrix(x[:n], a), full[:n])
+
+
+def test_trajectory_save_load_round_trip(dip, tmp_path):
+    traj = _run(dip, n_paths=2)
+    path = traj.save(tmp_path / "t.npz")
+    back = pm.Trajectory.load(path)
+    for name in ("time", "qpos", "qvel", "ctrl", "state", "forces", "base_acc", "final_qpos"):
+        assert np.array_equal(getattr(back, name), getattr(traj, name))
+    assert back.state_names == ("theta1", "theta1dot", "theta2", "theta2dot")
+    assert back.metadata["seed"] == 5
+    assert back.metadata["params"]["lc1_fraction"] == pytest.approx(0.553)
+    assert np.array_equal(back.column("T1"), traj.forces[:, :, 0])
+    assert not list(tmp_path.glob(".tmp-*"))
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(path.read_bytes()[: 300])
+    with pytest.raises(pm.PostureError, match="bad.npz"):
+        pm.Trajectory.load(bad)
+    with pytest.raises(pm.PostureError, match="does not exist"):
+        pm.Trajectory.load(tmp_path / "missing.npz")

@@ -1,0 +1,55 @@
+"""The wheel ships the MJCF files: a non-editable install loads every model from outside the
+source tree; and the code is ruff-clean."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_wheel_contains_models_and_loads_them_outside_the_source_tree(tmp_path):
+    wheels = tmp_path / "wheels"
+    build = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
+         "-w", str(wheels), str(ROOT)], capture_output=True, text=True, timeout=300)
+    assert build.returncode == 0, build.stderr
+    (wheel,) = wheels.glob("posture_mj-*.whl")
+    names = zipfile.ZipFile(wheel).namelist()
+    assert "posture_mj/mjcf/dip_platform.xml" in names
+    assert any(n.startswith("posture_mj_controllers/") for n in names)
+    target = tmp_path / "site"
+    inst = subprocess.run(
+        [sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target),
+         str(wheel)], capture_output=True, text=True, timeout=300)
+    assert inst.returncode == 0, inst.stderr
+    code = (
+        "import posture_mj as pm, posture_mj_controllers as pc, pathlib;"
+        "assert str(pathlib.Path(pm.__file__).resolve()).startswith(%r), pm.__file__;"
+        "assert str(pathlib.Path(pc.__file__).resolve()).startswith(%r), pc.__file__;"
+        "from posture_mj.models import model_dir;"
+        "assert str(model_dir()).startswith(%r);"
+        "[pm.load_model(n) for n in pm.available_models()];"
+        "print(pm.available_models(), pm.controllers.available())"
+    ) % ((str(target.resolve()),) * 3)
+    run_dir = tmp_path / "elsewhere"
+    run_dir.mkdir()
+    env = {"PYTHONPATH": str(target), "PATH": "/usr/bin:/bin", "HOME": str(tmp_path)}
+    proc = subprocess.run([sys.executable, "-c", code], cwd=run_dir, env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "dip_platform" in proc.stdout and "state_feedback" in proc.stdout
+
+
+def test_ruff_clean():
+    ruff = shutil.which("ruff") or str(Path(sys.executable).parent / "ruff")
+    if not Path(ruff).exists():
+        pytest.skip("ruff is not installed (it is in the [test] extra)")
+    proc = subprocess.run([ruff, "check", str(ROOT)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
