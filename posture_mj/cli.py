@@ -145,6 +145,17 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from . import reproductions
+
+    if args.out is None:
+        args.out = f"out/reproduce/{args.name}"
+    results = reproductions.run(args.name, args.out, quick=args.quick)
+    print(f"reproduce {args.name}: wrote {args.out}/results.json and "
+          f"{len(results.get('figures', []))} figure(s)")
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from .bench import run_benchmarks
 
@@ -199,6 +210,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out", help="output folder (out)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_demo)
+
+    p = sub.add_parser("reproduce", help="reproduce a paper's simulations (figures + results.json)")
+    p.add_argument("name", help="reproduction name (e.g. hou, chow, askarian)")
+    p.add_argument("--quick", action="store_true", help="shorter runs with the same outcomes")
+    p.add_argument("--out", default=None, help="output folder (out/reproduce/NAME)")
+    p.set_defaults(func=_cmd_reproduce)
 
     p = sub.add_parser("bench", help="rollout benchmarks against peers (us per path-step)")
     p.add_argument("--quick", action="store_true", help="short runs (about a minute)")
