@@ -1,0 +1,200 @@
+"""``manifold_pd``: nonlinear PD on the constraint manifold that makes the constraint force vanish.
+
+M. Hou, M. J. Fagan, N. Vanicek, C. A. Dobson, *Modeling and Control of Anterior-Posterior and
+Medial-Lateral Sways in Standing Posture*, eqs (37) and (39).  For a closed chain with free
+coordinates ``p1`` (the other joint angles follow from the constraint) the law is the unique
+torque ``tau`` with
+
+* ``F1' tau = F1' G - Kp p1 - Kd p1dot (+ w)``   (eq. 37: PD on the manifold, gravity through
+  the manifold's basis ``F1``; ``w`` an optional disturbance, Sec. 5.1), and
+* ``J M^-1 (tau - b) + Jdot qdot = 0``           (the unconstrained acceleration already satisfies
+  the constraint, so its force ``lambda`` is zero: the second block of eq. 39).
+
+Everything comes from MuJoCo (:class:`posture_mj.dynamics.DynamicsProbe`): ``M`` from
+``mj_fullM``, ``b`` = ``qfrc_bias``, ``G`` the bias at zero velocity, ``J`` the relative twist
+of the two bodies of the closing equality (rank 4 of its 6 rows for the stance loop) and
+``Jdot qdot`` from ``mj_jacDot``.  The redundancy of ``J`` is handled by writing the constraint
+as ``qddot_d = X qddot_f + y`` (dependent in terms of free accelerations; ``X`` and ``y`` from
+the normal equations of ``J_d [X y] = -[J_f, Jdot qdot]``, exact because ``J_d`` has full column
+rank), so ``F1 = [I; X]`` is the null-space basis with identity ``p1`` rows.
+
+With a prescribed base (support platform) the base acceleration ``a_b`` is a known input:
+``b`` becomes ``b + M_hb a_b`` and the constraint gains ``J_b a_b``.
+
+=========================  ======================================================  =========
+parameter                  meaning                                                 default
+=========================  ======================================================  =========
+``kp``, ``kd``             2x2 gains (or diagonals), N m/rad and N m s/rad          diag(300),
+                                                                                   diag(100)
+``free_joints``            joints of ``p1``                                         per model
+``equality``               the closing equality constraint                          per model
+``disturbance_amplitude``  ``w_i = A sin(omega t + phi_i)`` (N m), Sec. 5.1         0
+``disturbance_omega``      rad/s                                                    0.6 pi
+``disturbance_phase_var``  variance of the Gaussian phases ``phi_i`` (rad^2)       0.1
+``disturbance_seed``       seed of the phases; path ``i`` draws its own            0
+=========================  ======================================================  =========
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from posture_mj import streams
+from posture_mj.controllers import Controller, SimState, register
+from posture_mj.dynamics import DynamicsProbe
+from posture_mj.errors import PostureError
+
+#: Free coordinates and closing constraint of the models this law is defined for.
+MODEL_DEFAULTS: dict[str, dict[str, Any]] = {
+    "stance3d": {"free_joints": ("alpha_l", "beta_bar_l"), "equality": "pelvis_closure"},
+}
+
+#: Random stream of the disturbance phases (beside the engine's platform/controller streams).
+DISTURBANCE_STREAM = 10
+
+
+def _gain(name: str, value: Any, n: int) -> np.ndarray:
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 0:
+        a = np.full(n, float(a))
+    if a.shape == (n,):
+        a = np.diag(a)
+    if a.shape != (n, n) or not np.isfinite(a).all():
+        raise PostureError(f"{name} must be a finite scalar, {n}-vector or {n}x{n} matrix")
+    return a
+
+
+@register("manifold_pd")
+class ManifoldPD(Controller):
+    """Constraint-force-free nonlinear PD on a closed chain's free coordinates (Hou et al.)."""
+
+    name = "manifold_pd"
+
+    def __init__(
+        self,
+        model: Any,
+        kp: Any = 300.0,
+        kd: Any = 100.0,
+        free_joints: Any = None,
+        equality: str | None = None,
+        disturbance_amplitude: float = 0.0,
+        disturbance_omega: float = 0.6 * np.pi,
+        disturbance_phase_var: float = 0.1,
+        disturbance_seed: int = 0,
+    ) -> None:
+        super().__init__(model)
+        defaults = MODEL_DEFAULTS.get(model.name, {})
+        free_joints = tuple(free_joints or defaults.get("free_joints", ()))
+        equality = equality or defaults.get("equality")
+        if not free_joints or equality is None:
+            raise PostureError(
+                f"manifold_pd has no free coordinates/constraint for model {model.name!r} "
+                f"(defaults for: {', '.join(MODEL_DEFAULTS)}); pass free_joints and equality")
+        m = model.mjmodel
+        coords = model.coordinates
+        self.kp = _gain("kp", kp, len(free_joints))
+        self.kd = _gain("kd", kd, len(free_joints))
+        self.free_joints = free_joints
+        self.equality = equality
+        self.probe = DynamicsProbe(m, equality)
+        hinge = list(coords.dof_ids)
+        free = []
+        for j in free_joints:
+            jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)
+            if jid < 0 or m.jnt_dofadr[jid] not in hinge:
+                raise PostureError(f"free joint {j!r} is not a coordinate joint of the model "
+                                   f"(allowed: {', '.join(coords.joints)})")
+            free.append(int(m.jnt_dofadr[jid]))
+        self._h = np.array(hinge)  # controlled dofs, in the coordinate map's order
+        self._f_local = np.array([hinge.index(f) for f in free])  # free within h
+        self._d_local = np.array([i for i in range(len(hinge)) if i not in self._f_local])
+        self._free_dofs = np.array(free)
+        self._eye_f = np.eye(len(free))
+        self._free_qpos = np.array([m.jnt_qposadr[mujoco.mj_name2id(
+            m, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in free_joints])
+        self._base = model.base.dof_ids
+        order = list(model.joint_actuators)
+        if sorted(order) != sorted(coords.actuator_ids.tolist()):
+            raise PostureError("manifold_pd needs one motor per coordinate joint")
+        self._columns = np.array([order.index(a) for a in coords.actuator_ids])
+        self._gear = coords.gear
+        self.disturbance_amplitude = float(disturbance_amplitude)
+        self.disturbance_omega = float(disturbance_omega)
+        self.disturbance_phase_var = float(disturbance_phase_var)
+        self.disturbance_seed = streams.check_seed(disturbance_seed)
+        if not (np.isfinite(self.disturbance_amplitude) and self.disturbance_phase_var >= 0):
+            raise PostureError("disturbance amplitude must be finite and its phase variance >= 0")
+        self._phases: np.ndarray | None = None
+
+    def phases(self, paths: np.ndarray) -> np.ndarray:
+        """Disturbance phases ``(n_paths, 2)``: Gaussian, variance ``disturbance_phase_var``."""
+        std = np.sqrt(self.disturbance_phase_var)
+        return np.array([streams.path_generator(self.disturbance_seed, int(p), DISTURBANCE_STREAM)
+                         .standard_normal(len(self.free_joints)) * std for p in paths])
+
+    def disturbance(self, t: float, paths: np.ndarray) -> np.ndarray:
+        """``w(t)`` of Sec. 5.1 for each path, ``(n_paths, n_free)`` (N m)."""
+        if self._phases is None or len(self._phases) != len(paths):
+            self._phases = self.phases(paths)
+        return self.disturbance_amplitude * np.sin(self.disturbance_omega * t + self._phases)
+
+    def reset(self, n_paths: int) -> None:
+        self._phases = None
+
+    def torques(self, t: float, state: SimState) -> dict[str, np.ndarray]:
+        """The law's joint torques and its intermediate quantities (for analysis).
+
+        Solved as an inverse-dynamics problem on the manifold: the constrained acceleration
+        ``qddot = F1 p1ddot + qddot_p`` (``qddot_p``: zero free part, dependent part ``y``) with
+        ``M1 p1ddot = u1 - F1' (M qddot_p + b)`` gives ``tau = M qddot + b``; then
+        ``F1' tau = u1`` and ``M^-1 (tau - b)`` satisfies the constraint: ``lambda = 0``.
+        """
+        q = self.probe.evaluate(state.qpos, state.qvel)
+        h, b, f, dd = self._h, self._base, self._f_local, self._d_local
+        full_m = q["M"]
+        mass = full_m[:, h][:, :, h]
+        bias = q["bias"][:, h]
+        jac = q["J"]
+        rhs_c = -q["jdot_v"]
+        if len(b) and state.base_acc is not None:
+            acc = np.asarray(state.base_acc)[:, :, None]
+            bias = bias + (full_m[:, h][:, :, b] @ acc)[:, :, 0]
+            rhs_c = rhs_c - (jac[:, :, b] @ acc)[:, :, 0]
+        jf, jd = jac[:, :, h[f]], jac[:, :, h[dd]]
+        jdt = np.swapaxes(jd, 1, 2)
+        rhs = jdt @ np.concatenate([-jf, rhs_c[:, :, None]], axis=2)
+        sol = np.linalg.solve(jdt @ jd, rhs)  # [X y]: qddot_d = X qddot_f + y
+        n, nh, nf = mass.shape[0], len(h), len(f)
+        basis = np.zeros((n, nh, nf))
+        basis[:, f] = self._eye_f
+        basis[:, dd] = sol[:, :, :nf]
+        f1t = np.swapaxes(basis, 1, 2)
+        p1 = state.qpos[:, self._free_qpos]
+        p1dot = state.qvel[:, self._free_dofs]
+        u1 = ((f1t @ q["gravity"][:, h, None])[:, :, 0] - p1 @ self.kp.T - p1dot @ self.kd.T)
+        if self.disturbance_amplitude:
+            u1 = u1 + self.disturbance(t, state.paths)
+        m_basis = mass @ basis
+        m1 = f1t @ m_basis
+        drive = (mass[:, :, dd] @ sol[:, :, nf:])[:, :, 0] + bias  # M qddot_p + b
+        r = u1 - (f1t @ drive[:, :, None])[:, :, 0]
+        p1ddot = np.linalg.solve(m1, r[:, :, None])
+        tau = (m_basis @ p1ddot)[:, :, 0] + drive
+        return {"tau": tau, "F1": basis, "M1": m1, "u1": u1, "p1": p1, "p1dot": p1dot}
+
+    def __call__(self, t: float, state: SimState) -> np.ndarray:
+        tau = self.torques(t, state)["tau"]
+        out = np.zeros((tau.shape[0], self.n_controls))
+        out[:, self._columns] = tau / self._gear
+        return out
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": self.name, "kp": self.kp.tolist(), "kd": self.kd.tolist(),
+                "free_joints": list(self.free_joints), "equality": self.equality,
+                "disturbance_amplitude": self.disturbance_amplitude,
+                "disturbance_omega": self.disturbance_omega,
+                "disturbance_phase_var": self.disturbance_phase_var,
+                "disturbance_seed": self.disturbance_seed}
