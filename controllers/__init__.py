@@ -10,7 +10,11 @@ name               law                                                          
                                                                                  Bogert
                                                                                  (2)-(4)
 ``passive``        zero joint torques (the uncontrolled plant)                   --
+``onoff_pd``       ``u = -k x' - [omega^2 + gamma c0 g + 2 c0 g0 sat(x x')] x``  Chow &
+                   on theta and psi (linear feedback with on-off gain            Jacobson
+                   perturbation), moments ``A u``                                (14)/(15),
+                                                                                 (38)
 =================  ============================================================  ==========
 """
 
-from . import passive, state_feedback  # noqa: F401
+from . import joint_pd, manifold_pd, onoff_pd, passive, state_feedback  # noqa: F401

@@ -59,6 +59,7 @@ class JointPD(Controller):
         self._columns = np.array([order.index(a) for a in coords.actuator_ids])
         self._fb_columns = self._columns[idx]
         self._gear = coords.gear
+        self._fb_gear = coords.gear[idx]
 
     def __call__(self, t: float, state: SimState) -> np.ndarray:
         n = state.qpos.shape[0]
@@ -66,9 +67,9 @@ class JointPD(Controller):
         if self.probe is not None:
             g = self.probe.evaluate(state.qpos, state.qvel)["gravity"]
             out[:, self._columns] = g[:, self._all_dofs] / self._gear
-        fb = -self.kp * (state.qpos[:, self._qpos] - self.setpoint) - self.kd * state.qvel[:, self._dofs]
-        out[:, self._fb_columns] += fb / self._gear[[list(self._columns).index(c)
-                                                     for c in self._fb_columns]]
+        error = state.qpos[:, self._qpos] - self.setpoint
+        fb = -self.kp * error - self.kd * state.qvel[:, self._dofs]
+        out[:, self._fb_columns] += fb / self._fb_gear
         return out
 
     def describe(self) -> dict[str, Any]:

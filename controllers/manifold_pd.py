@@ -21,6 +21,23 @@ rank), so ``F1 = [I; X]`` is the null-space basis with identity ``p1`` rows.
 With a prescribed base (support platform) the base acceleration ``a_b`` is a known input:
 ``b`` becomes ``b + M_hb a_b`` and the constraint gains ``J_b a_b``.
 
+Two equivalent ways of computing the same torque (``method``):
+
+``"solver"`` (default, fast)
+    Start from ``tau0 = G - S_f' (Kp p1 + Kd p1dot) (+ w)`` (gravity compensation on every
+    joint, PD on the free joints), for which ``F1' tau0`` is already the right-hand side of
+    (37).  MuJoCo's own constraint solver then gives the constraint force ``J' lambda`` that
+    ``tau0`` would cause; adding it (``tau <- tau + J' lambda(tau)``, a few times, since
+    MuJoCo's equality constraints are slightly soft: stance3d's closure has impedance 0.9999,
+    so each pass divides the residual by about 1e4) leaves ``F1' tau`` unchanged
+    (``J F1 = 0``) and drives the constraint force to zero.  No null-space basis is needed:
+    about a quarter of the cost of the explicit method.
+``"explicit"``
+    The formula above with ``F1``, ``M1`` and ``Jdot qdot`` written out (:meth:`torques`; used
+    for analysis: ``M1``, ``F1``, the Lyapunov function).
+
+The two agree to about 1e-5 N m (``tests/test_stance3d.py``).
+
 =========================  ======================================================  =========
 parameter                  meaning                                                 default
 =========================  ======================================================  =========
@@ -32,6 +49,9 @@ parameter                  meaning                                              
 ``disturbance_omega``      rad/s                                                    0.6 pi
 ``disturbance_phase_var``  variance of the Gaussian phases ``phi_i`` (rad^2)       0.1
 ``disturbance_seed``       seed of the phases; path ``i`` draws its own            0
+``method``                 ``"solver"`` or ``"explicit"`` (see above)              solver
+``iterations``             solver iterations (each divides the residual           2
+                           constraint force by about 1e4 for stance3d's closure)
 =========================  ======================================================  =========
 """
 
@@ -84,6 +104,8 @@ class ManifoldPD(Controller):
         disturbance_omega: float = 0.6 * np.pi,
         disturbance_phase_var: float = 0.1,
         disturbance_seed: int = 0,
+        method: str = "solver",
+        iterations: int = 2,
     ) -> None:
         super().__init__(model)
         defaults = MODEL_DEFAULTS.get(model.name, {})
@@ -128,6 +150,17 @@ class ManifoldPD(Controller):
         if not (np.isfinite(self.disturbance_amplitude) and self.disturbance_phase_var >= 0):
             raise PostureError("disturbance amplitude must be finite and its phase variance >= 0")
         self._phases: np.ndarray | None = None
+        if method not in ("solver", "explicit"):
+            raise PostureError(f"method must be 'solver' or 'explicit', got {method!r}")
+        if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
+            raise PostureError(f"iterations must be an integer >= 1, got {iterations!r}")
+        self.method = method
+        self.iterations = iterations
+        self._data = mujoco.MjData(m)
+        self._com = np.zeros((3, m.nv))
+        self._gscale = -float(m.body_subtreemass[0]) * np.array(m.opt.gravity)
+        self._base_act = model.base.actuator_ids
+        self._base_scale = model.base.scale
 
     def phases(self, paths: np.ndarray) -> np.ndarray:
         """Disturbance phases ``(n_paths, 2)``: Gaussian, variance ``disturbance_phase_var``."""
@@ -185,8 +218,43 @@ class ManifoldPD(Controller):
         tau = (m_basis @ p1ddot)[:, :, 0] + drive
         return {"tau": tau, "F1": basis, "M1": m1, "u1": u1, "p1": p1, "p1dot": p1dot}
 
+    def solver_torques(self, t: float, state: SimState) -> np.ndarray:
+        """The law's joint torques by the constraint-solver method (see the module docstring)."""
+        m, d = self.model.mjmodel, self._data
+        h, f = self._h, self._f_local
+        n = state.qpos.shape[0]
+        fb = -(state.qpos[:, self._free_qpos] @ self.kp.T) - state.qvel[:, self._free_dofs] @ (
+            self.kd.T)
+        if self.disturbance_amplitude:
+            fb = fb + self.disturbance(t, state.paths)
+        tau = np.empty((n, len(h)))
+        d.ctrl[:] = 0.0
+        d.qfrc_applied[:] = 0.0
+        for i in range(n):
+            d.qpos[:] = state.qpos[i]
+            d.qvel[:] = state.qvel[i]
+            d.qacc_warmstart[:] = 0.0  # each path's solve independent of the previous path
+            if len(self._base_act) and state.base_acc is not None:
+                d.ctrl[self._base_act] = state.base_acc[i] * self._base_scale
+            mujoco.mj_fwdPosition(m, d)
+            mujoco.mj_fwdVelocity(m, d)
+            mujoco.mj_jacSubtreeCom(m, d, self._com, 0)
+            ti = (self._gscale @ self._com)[h]
+            ti[f] += fb[i]
+            for _ in range(self.iterations):
+                d.qfrc_applied[h] = ti
+                mujoco.mj_fwdActuation(m, d)
+                mujoco.mj_fwdAcceleration(m, d)
+                mujoco.mj_fwdConstraint(m, d)
+                ti = ti + d.qfrc_constraint[h]
+            tau[i] = ti
+        return tau
+
     def __call__(self, t: float, state: SimState) -> np.ndarray:
-        tau = self.torques(t, state)["tau"]
+        if self.method == "solver":
+            tau = self.solver_torques(t, state)
+        else:
+            tau = self.torques(t, state)["tau"]
         out = np.zeros((tau.shape[0], self.n_controls))
         out[:, self._columns] = tau / self._gear
         return out
@@ -197,4 +265,5 @@ class ManifoldPD(Controller):
                 "disturbance_amplitude": self.disturbance_amplitude,
                 "disturbance_omega": self.disturbance_omega,
                 "disturbance_phase_var": self.disturbance_phase_var,
-                "disturbance_seed": self.disturbance_seed}
+                "disturbance_seed": self.disturbance_seed, "method": self.method,
+                "iterations": self.iterations}

@@ -120,7 +120,7 @@
 
   <equality>
     <!-- closes the leg-pelvis loop, eqs (7)-(11); relative pose taken at qpos0 = home -->
-    <weld name="pelvis_closure" body1="pelvis_l" body2="pelvis_r" solref="0.002 1" solimp="0.99 0.9999 0.001 0.5 2"/>
+    <weld name="pelvis_closure" body1="pelvis_l" body2="pelvis_r" solref="0.002 1" solimp="0.9999 0.9999 0.001 0.5 2"/>
   </equality>
 
   <actuator>

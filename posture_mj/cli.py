@@ -128,6 +128,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
+    from .render_backend import select_backend
+
+    backend = select_backend(None)  # before anything imports mujoco
     out = Path(args.out)
     print("posture-mj demo: double inverted pendulum on a noisy platform "
           "(Askarian & van den Bogert, sigma_w = 0.4, sigma_v = 0.5)")
@@ -142,6 +145,96 @@ def _cmd_demo(args: argparse.Namespace) -> int:
           f"{summary['wall_time_s']:.1f} s; peak |theta1| = {th['theta1']['max_abs']:.3f} rad, "
           f"|theta2| = {th['theta2']['max_abs']:.3f} rad")
     print(f"  wrote {sim_out}/trajectory.npz, summary.json, dip_platform.png")
+    from .models import available_models
+    from .render import save_video
+
+    print(f"videos ({backend}): each model, {DEMO_VIDEO['duration']:g} s with its default "
+          f"controller under the model's render perturbation")
+    for name in available_models():
+        start = time.perf_counter()
+        traj = _simulate_for_render(name, duration=DEMO_VIDEO["duration"], seed=1, n_paths=1,
+                                    quiet=True)
+        video = save_video(traj, out / f"{name}.mp4", 0, width=DEMO_VIDEO["width"],
+                           height=DEMO_VIDEO["height"], fps=DEMO_VIDEO["fps"], camera="side")
+        print(f"  wrote {video} ({time.perf_counter() - start:.1f} s)")
+    return 0
+
+
+#: Size and length of the demo videos.
+DEMO_VIDEO = {"duration": 5.0, "width": 480, "height": 360, "fps": 25.0}
+
+
+def _simulate_for_render(name: str, *, duration: float, seed: int, n_paths: int,
+                         quiet: bool, controller: str | None = None,
+                         perturbation: Any = None):
+    """Simulate a model for a video: its default controller, the model's render perturbation."""
+    from .engine import simulate
+    from .models import load_model
+    from .render import default_perturbation
+
+    model = load_model(name)
+    if perturbation is None:
+        perturbation = default_perturbation(model)
+    return simulate(model, controller, duration=duration, n_paths=n_paths, seed=seed,
+                    perturbation=perturbation, progress=False if quiet else None)
+
+
+def _floats(text: str, what: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise PostureError(f"{what} must be comma-separated numbers, got {text!r}") from None
+    if not values:
+        raise PostureError(f"{what} must list at least one number, got {text!r}")
+    return values
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from .render_backend import check_name, select_backend
+
+    check_name(args.backend)
+    stills = _floats(args.still, "--still") if args.still is not None else None
+    backend = select_backend(args.backend)  # before anything imports mujoco
+    from . import render
+    from .trajectory import Trajectory
+
+    source = args.source
+    is_file = source.endswith(".npz") or Path(source).is_file()
+    out = Path(args.out) if args.out else Path("out/render") / (
+        f"{Path(source).stem}.mp4" if is_file else f"{source}.mp4")
+    if stills is None:
+        render.check_output(out, render.VIDEO_SUFFIXES)
+    even = stills is None and out.suffix.lower() == ".mp4"
+    quality = args.quality or ("high" if stills is not None else "fast")
+    render.check_quality(quality)
+    view = {"width": args.width, "height": args.height, "camera": args.camera,
+            "overlays": not args.no_overlays, "columns": args.columns, "quality": quality}
+    if is_file:
+        traj = Trajectory.load(source)
+    else:
+        from .models import load_model
+
+        model = load_model(source)
+        render.check_camera(model, args.camera)
+        render.check_size(args.width, args.height, even=even)
+        n_paths = args.n_paths
+        if n_paths is None:
+            wanted = [p for p in args.path.split(",") if p.strip().isdigit()]
+            n_paths = max([int(p) + 1 for p in wanted] or [1])
+        perturbation = None
+        if args.perturbation or args.sigma_w:
+            perturbation = _perturbation(args)
+        traj = _simulate_for_render(source, duration=args.duration, seed=args.seed,
+                                    n_paths=n_paths, quiet=True, controller=args.controller,
+                                    perturbation=perturbation)
+    start = time.perf_counter()
+    if stills is not None:
+        files = render.save_stills(traj, stills, out, args.path, **view)
+        what = ", ".join(str(f) for f in files)
+    else:
+        files = [render.save_video(traj, out, args.path, fps=args.fps, **view)]
+        what = str(files[0])
+    print(f"wrote {what} ({backend}, {time.perf_counter() - start:.1f} s)")
     return 0
 
 
@@ -206,10 +299,50 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar or report")
     p.set_defaults(func=_cmd_simulate)
 
-    p = sub.add_parser("demo", help="the quick-start job: simulations and figures under out/")
+    p = sub.add_parser("demo", help="the quick-start job: simulations, figures and one video "
+                                    "per model under out/")
     p.add_argument("--out", default="out", help="output folder (out)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_demo)
+
+    p = sub.add_parser("render", help="render a trajectory or a model's simulation: MP4/GIF "
+                                      "video or PNG stills (headless)")
+    p.add_argument("source", metavar="MODEL_OR_TRAJECTORY",
+                   help="a trajectory .npz, or a model name (simulated first with its default "
+                        "controller)")
+    p.add_argument("--out", default=None,
+                   help="video file .mp4 or .gif (out/render/NAME.mp4); with --still, the PNGs "
+                        "are named OUTSTEM_tTIMEs.png")
+    p.add_argument("--camera", default="side",
+                   help="a camera of the model (every model has front and side), or track: follows "
+                        "the CoM (side)")
+    p.add_argument("--backend", default=None,
+                   help="OpenGL backend: egl or osmesa (default: MUJOCO_GL, else egl, else "
+                        "osmesa)")
+    p.add_argument("--path", default="0",
+                   help="path index, comma list for a grid side by side, or all (0)")
+    p.add_argument("--fps", type=float, default=30.0, help="frames per second (30)")
+    p.add_argument("--width", type=int, default=640, help="width of each view, pixels (640)")
+    p.add_argument("--height", type=int, default=480, help="height of each view, pixels (480)")
+    p.add_argument("--still", default=None, metavar="T1,T2,...",
+                   help="write PNG stills at these times (s) instead of a video")
+    p.add_argument("--columns", type=int, default=None, help="grid columns (ceil(sqrt(n)))")
+    p.add_argument("--quality", default=None,
+                   help="fast (no antialiasing) or high (the model's 4x antialiasing); "
+                        "default: fast for videos, high for stills")
+    p.add_argument("--no-overlays", action="store_true",
+                   help="no CoM, support, platform or text overlays")
+    g = p.add_argument_group("when MODEL_OR_TRAJECTORY is a model name")
+    g.add_argument("--duration", type=float, default=5.0, help="simulated time, s (5)")
+    g.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    g.add_argument("--n-paths", type=int, default=None, help="paths to simulate (as --path needs)")
+    g.add_argument("--controller", default=None, help="controller (the model's default)")
+    g.add_argument("--sigma-w", type=float, default=0.0,
+                   help="white-noise base acceleration, m s^-2 sqrt(Hz)")
+    g.add_argument("--perturbation", default=None,
+                   help="base signal as for simulate (default: the model's render "
+                        "perturbation, a gentle sinusoidal push)")
+    p.set_defaults(func=_cmd_render)
 
     p = sub.add_parser("reproduce", help="reproduce a paper's simulations (figures + results.json)")
     p.add_argument("name", help="reproduction name (e.g. hou, chow, askarian)")

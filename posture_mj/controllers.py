@@ -65,6 +65,9 @@ class SimState:
         (``batch.forward()`` then bound derived fields).
     paths : numpy.ndarray
         Global path indices of the rows (for per-path parameters).
+    base_acc : numpy.ndarray or None
+        ``(n_paths, n_base)`` prescribed base accelerations over the coming step (known
+        inputs for model-based controllers), or None.
     """
 
     t: float
@@ -72,6 +75,7 @@ class SimState:
     qvel: np.ndarray
     batch: Any
     paths: np.ndarray
+    base_acc: np.ndarray | None = None
 
 
 class Controller:
@@ -98,6 +102,43 @@ class Controller:
 
     def describe(self) -> dict[str, Any]:
         return {"name": self.name}
+
+
+class Delayed(Controller):
+    """A controller whose output acts ``delay`` seconds late: ``u(t) = inner(t - delay)``.
+
+    Models feedback delays (neural transmission, muscle activation), e.g. the delayed control
+    ``tau_bar(t - t0)`` of Hou et al. Sec. 5.3.  The inner law is evaluated on the current
+    state at every control update and its output queued; before ``delay`` has elapsed the
+    output computed at ``t = 0`` is applied (a constant initial history, as for a body held at
+    its initial state before the start).  ``delay`` should be a multiple of the control period.
+    """
+
+    def __init__(self, inner: Controller, delay: float) -> None:
+        from .errors import check_positive
+
+        super().__init__(inner.model)
+        self.inner = inner
+        self.delay = 0.0 if delay == 0 else check_positive("delay", delay)
+        self.name = f"{getattr(inner, 'name', 'controller')}+delay"
+        self._queue: list[tuple[float, np.ndarray]] = []
+
+    def reset(self, n_paths: int) -> None:
+        self.inner.reset(n_paths)
+        self._queue = []
+
+    def __call__(self, t: float, state: SimState) -> np.ndarray:
+        self._queue.append((t, np.array(self.inner(t, state))))
+        due = t - self.delay + 1e-9
+        while len(self._queue) > 1 and self._queue[1][0] <= due:
+            self._queue.pop(0)
+        return self._queue[0][1]
+
+    def noise_matrix(self, dt: float) -> np.ndarray | None:
+        return self.inner.noise_matrix(dt)
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": self.name, "delay": self.delay, "inner": self.inner.describe()}
 
 
 def register(name: str) -> Callable[[Factory], Factory]:
@@ -161,6 +202,7 @@ def zero_order_hold_steps(rate: float | None, dt: float) -> int:
 __all__ = [
     "ENTRY_POINT_GROUP",
     "Controller",
+    "Delayed",
     "SimState",
     "available",
     "make",

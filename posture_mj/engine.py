@@ -45,6 +45,11 @@ from .trajectory import Trajectory
 #: Physics steps drawn and stepped per block (rounded to whole sample/control periods).
 BLOCK_STEPS = 2000
 
+#: ``Trajectory.end_reason`` of a path that ran the whole duration.
+COMPLETED = "completed"
+#: ``Trajectory.end_reason`` of a path MuJoCo reset (non-finite or huge state or controls).
+UNSTABLE = "unstable: MuJoCo reset the simulation (non-finite or huge state or controls)"
+
 
 def versions() -> dict[str, str]:
     """Versions of the packages a result depends on (stored in metadata)."""
@@ -73,9 +78,14 @@ def _resolve_controller(
 
 
 def _initial_rows(
-    model: PostureModel, initial_state: Any, n_paths: int
+    model: PostureModel, initial_state: Any, n_paths: int,
+    base_state: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """qpos (n, nq) and qvel (n, nv) of every path at t = 0."""
+    """qpos (n, nq) and qvel (n, nv) of every path at t = 0.
+
+    Order: the ``home`` keyframe, then ``base_state`` (the perturbation's initial base joint
+    positions and velocities, :meth:`Perturbation.initial_base_state`), then ``initial_state``.
+    """
     m = model.mjmodel
     data = mujoco.MjData(m)
     key = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home")
@@ -83,6 +93,9 @@ def _initial_rows(
         mujoco.mj_resetDataKeyframe(m, data, key)
     qpos = np.tile(data.qpos, (n_paths, 1))
     qvel = np.tile(data.qvel, (n_paths, 1))
+    if base_state is not None:
+        qpos[:, model.base.qpos_ids] = base_state[0]
+        qvel[:, model.base.dof_ids] = base_state[1]
     if initial_state is None:
         return qpos, qvel
     coords = model.coordinates
@@ -206,7 +219,8 @@ def simulate(
 
     mjm = copy.copy(model.mjmodel)
     mjm.opt.timestep = dt
-    qpos0, qvel0 = _initial_rows(model, initial_state, n)
+    base_state = None if perturbation is None else perturbation.initial_base_state(base.names, dt)
+    qpos0, qvel0 = _initial_rows(model, initial_state, n, base_state)
 
     batch = mujoco.batch.Batch(mjm, nsim=n, nthread=int(min(n_threads, n)))
     batch.reset()
@@ -240,6 +254,18 @@ def simulate(
     held = np.zeros((n, mjm.nu))
     state = SimState(t=0.0, qpos=qpos, qvel=qvel, batch=batch, paths=path_ids)
     bar = Progress(n_steps, f"simulate {model.name} x{n}", enabled=progress)
+    sim_time = batch.bind("time")
+    end_step = np.full(n, n_steps)  # first step a path did not complete
+    active: np.ndarray | None = None  # ids still stepping, once some path has ended
+
+    def watch(step: int) -> np.ndarray | None:
+        """Stop paths MuJoCo has reset (it resets a simulation whose state or controls become
+        non-finite or huge, restarting its clock): returns the ids still stepping."""
+        lagging = np.nonzero((sim_time < (step - 0.5) * dt) & (end_step == n_steps))[0]
+        if not len(lagging):
+            return active
+        end_step[lagging] = step - np.rint(sim_time[lagging] / dt).astype(int)
+        return np.nonzero(end_step == n_steps)[0]
 
     for start in range(0, n_steps, block):
         nb = min(block, n_steps - start)
@@ -256,18 +282,29 @@ def simulate(
             step = start + j
             if step % ctrl_every == 0:
                 state.t = step * dt
+                state.base_acc = acc[j]
                 u = ctrl_obj(state.t, state)
                 held[:, joint_act] = u
             np.add(add[j], held, out=ctrl)
             if step % sample_every == 0:
+                active = watch(step)
                 s = step // sample_every
                 rec_qpos[s] = qpos
                 rec_qvel[s] = qvel
                 rec_ctrl[s] = ctrl
                 rec_acc[s] = acc[j]
-            batch.step()
+            if active is None:
+                batch.step()
+            elif len(active):
+                batch.step(active)
         bar.update(nb)
     bar.close()
+    watch(n_steps)
+    ended = end_step < n_steps
+    for i in np.nonzero(ended)[0]:  # records from the failing step on are not physics
+        first = -(-end_step[i] // sample_every)
+        for rec in (rec_qpos, rec_qvel, rec_ctrl, rec_acc):
+            rec[first:, i] = np.nan
 
     def per_path(a: np.ndarray) -> np.ndarray:
         return np.ascontiguousarray(a.transpose(1, 0, 2))
@@ -297,8 +334,10 @@ def simulate(
         base_pos=qp[:, :, base.qpos_ids],
         state=coords.paper_state(qp, qv),
         forces=coords.forces_from_ctrl(cu),
-        final_qpos=qpos.copy(),
-        final_qvel=qvel.copy(),
+        final_qpos=np.where(ended[:, None], np.nan, qpos),
+        final_qvel=np.where(ended[:, None], np.nan, qvel),
+        end_time=end_step * dt,
+        end_reason=tuple(UNSTABLE if e else COMPLETED for e in ended),
         joint_names=model.joint_names,
         actuator_names=model.actuator_names,
         state_names=coords.state_names,

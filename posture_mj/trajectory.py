@@ -18,8 +18,9 @@ FORMAT = "posture_mj.trajectory"
 FORMAT_VERSION = 1
 
 _ARRAYS = ("time", "paths", "qpos", "qvel", "ctrl", "base_acc", "base_pos", "state", "forces",
-           "final_qpos", "final_qvel")
-_NAMES = ("joint_names", "actuator_names", "state_names", "force_names", "base_names")
+           "final_qpos", "final_qvel", "end_time")
+_NAMES = ("joint_names", "actuator_names", "state_names", "force_names", "base_names",
+          "end_reason")
 
 
 @dataclass
@@ -45,7 +46,11 @@ class Trajectory:
     base_pos : (n_paths, n_samples, n_base) base joint positions (m or rad)
     state : (n_paths, n_samples, n_state) paper state (e.g. ``[theta1, theta1dot, ...]``)
     forces : (n_paths, n_samples, n_force) paper generalised forces (e.g. ``T1, T2``; N m)
-    final_qpos, final_qvel : (n_paths, nq / nv) state at the end of the run
+    final_qpos, final_qvel : (n_paths, nq / nv) state at the end of the run (NaN for a path that
+        ended early)
+    end_time : (n_paths,) s, when each path ended (the duration for a completed path)
+    end_reason : per path, ``"completed"`` or why it ended; the records of an ended path are
+        NaN from its end on
     joint_names, actuator_names, state_names, force_names, base_names : names of the columns
     metadata : dict
         Model parameters, controller, perturbation, seed, dt, rates, versions.
@@ -63,11 +68,13 @@ class Trajectory:
     forces: np.ndarray
     final_qpos: np.ndarray
     final_qvel: np.ndarray
+    end_time: np.ndarray
     joint_names: tuple[str, ...]
     actuator_names: tuple[str, ...]
     state_names: tuple[str, ...]
     force_names: tuple[str, ...]
     base_names: tuple[str, ...]
+    end_reason: tuple[str, ...]
     metadata: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -95,15 +102,21 @@ class Trajectory:
             "n_paths": self.n_paths,
             "duration": float(self.metadata.get("duration", np.nan)),
             "n_samples": self.n_samples,
+            "n_completed": int(sum(r == "completed" for r in self.end_reason)),
+            "ended_early": {r: int(sum(x == r for x in self.end_reason))
+                            for r in sorted(set(self.end_reason)) if r != "completed"},
         }
         cols = {}
         for name in self.state_names + self.force_names:
             x = self.column(name)
+            finite = x[np.isfinite(x)]
+            if not finite.size:
+                finite = np.full(1, np.nan)
             cols[name] = {
-                "rms": float(np.sqrt(np.mean(x**2))),
-                "max_abs": float(np.max(np.abs(x))),
-                "mean": float(np.mean(x)),
-                "std": float(np.std(x)),
+                "rms": float(np.sqrt(np.mean(finite**2))),
+                "max_abs": float(np.max(np.abs(finite))),
+                "mean": float(np.mean(finite)),
+                "std": float(np.std(finite)),
             }
         out["columns"] = cols
         return out

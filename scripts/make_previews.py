@@ -19,7 +19,8 @@ import numpy as np  # noqa: E402
 import posture_mj as pm  # noqa: E402
 
 #: A slightly swayed pose per model so the joints are visible (paper state).
-POSES = {"dip_platform": [0.08, 0.0, 0.15, 0.0]}
+POSES = {"dip_platform": [0.08, 0.0, 0.15, 0.0],
+         "torso": [0.25, 0.15, 0.4, 0.0, 0.0, 0.0]}  # theta forward, psi right, phi
 
 
 def preview(name: str, out: Path) -> Path:

@@ -42,7 +42,7 @@ def test_simulate_writes_trajectory_summary_and_png(tmp_path):
 
 @pytest.mark.parametrize("args, needle", [
     (["simulate", "nomodel"], "unknown model 'nomodel'; available: dip_platform"),
-    (["simulate", "dip_platform", "--controller", "x"], "available: passive"),
+    (["simulate", "dip_platform", "--controller", "x"], "unknown controller 'x'; available: "),
     (["simulate", "dip_platform", "--n-paths", "0"], "n_paths"),
     (["simulate", "dip_platform", "--sample-rate", "7"], "does not divide"),
     (["simulate", "dip_platform", "--model-param", "mass=3"], "allowed: body_height"),

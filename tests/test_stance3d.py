@@ -243,3 +243,47 @@ def test_delayed_control_is_applied_late(stance, geom):
                     progress=False)
     np.testing.assert_allclose(b.ctrl[0, :50], np.tile(a.ctrl[0, 0], (50, 1)))
     assert not np.allclose(b.qpos[0, -1], a.qpos[0, -1])
+
+
+def test_hou_reproduction_quick(tmp_path):
+    """`posture-mj reproduce hou --quick`: figures exist and the qualitative outcomes hold."""
+    from posture_mj import reproductions
+
+    res = reproductions.run("hou", tmp_path, quick=True)
+    for name in res["figures"]:
+        assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "results.json").is_file()
+    f67 = res["fig6_7"]
+    assert max(abs(v) for v in f67["final_angles_deg"].values()) < 0.05
+    tau = f67["final_torques_Nm"]
+    assert abs(tau["tau_alpha_l"]) < 0.1 and abs(tau["tau_alpha_r"]) < 0.1
+    assert min(abs(tau[k]) for k in ("tau_beta_bar_l", "tau_beta_bar_r", "tau_beta_l",
+                                     "tau_beta_r")) > 5
+    assert res["constraint_force"]["ratio"] < 0.01
+    assert 0.02 < res["fig9"]["critical_delay_s"] < 1.0
+    assert not res["fig9"]["shown"]["0.000"]["lost"]
+    assert all(abs(v["induced_final_deg"]) > 1e-3 for v in res["fig10"].values())
+    assert res["lyapunov"]["non_increasing"]
+    assert 0 < res["sec5_4"]["M1_ratio_min"] <= res["sec5_4"]["M1_ratio_max"]
+
+
+def test_solver_and_explicit_methods_give_the_same_torques(stance, geom):
+    rng = np.random.default_rng(5)
+    x = np.stack([ref.manifold_state(*rng.uniform(-0.15, 0.15, 2), geom,
+                                     *rng.uniform(-0.3, 0.3, 2)) for _ in range(4)])
+    qpos = np.zeros((4, stance.mjmodel.nq))
+    qvel = np.zeros((4, stance.mjmodel.nv))
+    qpos[:, stance.coordinates.qpos_ids] = x[:, :6]
+    qvel[:, stance.coordinates.dof_ids] = x[:, 6:]
+    acc = rng.normal(0, 1.0, (4, 2))
+    state = pm.controllers.SimState(0.3, qpos, qvel, None, np.arange(4), acc)
+    fast = pm.controllers.make("manifold_pd", stance).solver_torques(0.3, state)
+    explicit = pm.controllers.make("manifold_pd", stance, method="explicit").torques(
+        0.3, state)["tau"]
+    np.testing.assert_allclose(fast, explicit, rtol=0, atol=1e-4)
+    # F1' tau is exactly the PD law of eq. (37) for both
+    out = pm.controllers.make("manifold_pd", stance, method="explicit").torques(0.3, state)
+    f1t_tau = np.einsum("nji,nj->ni", out["F1"], fast)
+    np.testing.assert_allclose(f1t_tau, out["u1"], atol=1e-8)
+    with pytest.raises(pm.PostureError, match="method"):
+        pm.controllers.make("manifold_pd", stance, method="magic")

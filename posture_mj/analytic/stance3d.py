@@ -64,7 +64,8 @@ def dh_offset(a: float, alpha: float, d: float) -> np.ndarray:
     return np.array([a, -d * np.sin(alpha), d * np.cos(alpha)])
 
 
-def dh_table(q: np.ndarray, g: StanceGeometry, side: str) -> list[tuple[float, float, float, float]]:
+def dh_table(q: np.ndarray, g: StanceGeometry, side: str
+             ) -> list[tuple[float, float, float, float]]:
     """Rows ``(a_i, alpha_i, d_i, theta_i)`` of Table 1 for side ``"l"`` or ``"r"``."""
     sign = 1.0 if side == "l" else -1.0
     a, bb, b = (q[Q_INDEX[f"{n}_{side}"]] for n in ("alpha", "beta_bar", "beta"))

@@ -7,6 +7,7 @@ rescale the default subject) and in ``models/<name>.xml`` (the default subject).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import mujoco
 
@@ -57,14 +58,27 @@ def load_model(name: str | PostureModel, **params: float) -> PostureModel:
             return load_model(name.name, **{**name.params, **params})
         return name
     definition = model_definition(name)
-    unknown = sorted(set(params) - set(definition.defaults))
+    # choice parameters (ModelDef.extra["choices"]: name -> allowed values, the first is the
+    # default), e.g. the torso's shape="ellipsoidal" or self_rotation=False
+    choices = dict(definition.extra.get("choices", {}))
+    allowed = sorted(set(definition.defaults) | set(choices))
+    unknown = sorted(set(params) - set(allowed))
     if unknown:
         raise PostureError(
             f"unknown parameter(s) {', '.join(unknown)} for model {name!r}; "
-            f"allowed: {', '.join(sorted(definition.defaults))}"
+            f"allowed: {', '.join(allowed)}"
         )
-    full: dict[str, float] = dict(definition.defaults)
+    full: dict[str, Any] = dict(definition.defaults)
+    full.update({key: values[0] for key, values in choices.items()})
     for key, value in params.items():
+        if key in choices:
+            match = [c for c in choices[key] if c == value and type(c) is type(value)] or \
+                [c for c in choices[key] if isinstance(c, bool) and value in (0, 1) and c == value]
+            if not match:
+                raise PostureError(f"parameter {key} of model {name!r} must be one of "
+                                   f"{', '.join(map(repr, choices[key]))}; got {value!r}")
+            full[key] = match[0]
+            continue
         try:
             v = float(value)
         except (TypeError, ValueError):
@@ -83,8 +97,10 @@ def load_model(name: str | PostureModel, **params: float) -> PostureModel:
 
 
 from . import dip_platform as _dip_platform  # noqa: E402  (registers the model)
+from . import stance3d as _stance3d  # noqa: E402  (registers the model)
+from . import torso as _torso  # noqa: E402  (registers the model)
 
-del _dip_platform
+del _dip_platform, _stance3d, _torso
 
 __all__ = [
     "ModelDef",

@@ -106,7 +106,9 @@ class PostureModel:
         self.params = params
         self.derived = derived
         self.coordinates = definition.coordinates(mjmodel)
-        self.base = PrescribedBase(mjmodel, definition.base_joints)
+        present = [j for j in definition.base_joints
+                   if mujoco.mj_name2id(mjmodel, mujoco.mjtObj.mjOBJ_JOINT, j) >= 0]
+        self.base = PrescribedBase(mjmodel, present)  # optional platforms may be absent
         base_ids = set(self.base.actuator_ids.tolist())
         self.joint_actuators = np.array([a for a in range(mjmodel.nu) if a not in base_ids], int)
         self.default_dt = definition.default_dt

@@ -19,7 +19,10 @@ from ..errors import unknown_name
 Runner = Callable[[Path, bool], dict[str, Any]]
 
 #: name -> module (imported when the reproduction is run)
-MODULES: dict[str, str] = {}
+MODULES: dict[str, str] = {
+    "chow": "posture_mj.reproductions.chow",
+    "hou": "posture_mj.reproductions.hou",
+}
 _RUNNERS: dict[str, Runner] = {}
 
 
