@@ -597,7 +597,7 @@ class PostureRenderer:
 
     # rendering ------------------------------------------------------------------------------
     def set_state(self, qpos: np.ndarray) -> mujoco.MjData:
-        """Put ``qpos`` into the renderer's data and compute positions (no dynamics)."""
+        """Put ``qpos`` into the renderer's data (velocities zero) and run ``mj_forward``."""
         d = self.data
         d.qpos[:] = qpos
         d.qvel[:] = 0.0

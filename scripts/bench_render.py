@@ -5,8 +5,10 @@ Usage: python scripts/bench_render.py [--frames 60] [--width 640 --height 480]
        [--model dip_platform] [--backend egl --backend osmesa] [--json out/bench_render.json]
 
 Each backend runs in its own process (the backend is fixed when mujoco is imported).  Per
-backend it reports: frames per second of ``PostureRenderer.render`` with all overlays, without
-overlays, and of the whole ``save_video`` (resampling, rendering, overlays, H.264 encoding).
+backend it reports frames per second of ``PostureRenderer.render`` at quality ``fast`` with and
+without overlays and at quality ``high`` with overlays, and of the whole ``save_video`` (fast:
+resampling, rendering, overlays, H.264 encoding).  CPU time per frame (all threads of the
+process) is printed too: it is the steadier figure on a shared machine.
 """
 
 from __future__ import annotations
@@ -34,14 +36,17 @@ def child(args: argparse.Namespace) -> dict:
     q = render.resample_qpos(model, traj, 0, render.frame_times(0.0, duration, 30.0))
     out: dict = {"backend": mujoco_backend(), "model": args.model,
                  "size": f"{args.width}x{args.height}", "frames": len(q)}
-    for key, overlays in (("render_fps_overlays", True), ("render_fps_plain", False)):
+    cases = (("fast_overlays", "fast", True), ("fast_plain", "fast", False),
+             ("high_overlays", "high", True))
+    for key, quality, overlays in cases:
         with render.PostureRenderer(model, width=args.width, height=args.height,
-                                    overlays=overlays) as r:
+                                    overlays=overlays, quality=quality) as r:
             r.render(q[0], time=0.0)
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.process_time()
             for i, qi in enumerate(q):
                 r.render(qi, time=i / 30.0)
             out[key] = len(q) / (time.perf_counter() - start)
+            out[key + "_cpu_ms"] = 1e3 * (time.process_time() - cpu) / len(q)
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
         render.save_video(traj, Path(tmp) / "bench.mp4", 0, width=args.width,
@@ -74,11 +79,15 @@ def main() -> int:
             print(f"{backend}: failed: {proc.stderr.strip().splitlines()[-1]}")
             continue
         results.append(json.loads(proc.stdout.strip().splitlines()[-1]))
-    print(f"{'backend':8s} {'size':>9s} {'render+overlays':>16s} {'render plain':>13s} "
-          f"{'save_video':>11s}   (frames per second, {args.model}, {args.frames} frames)")
+    print(f"frames per second ({args.model}, {args.width}x{args.height}, {args.frames} "
+          f"frames; CPU ms per frame in brackets, all threads)")
+    print(f"{'backend':8s} {'fast+overlays':>20s} {'fast plain':>20s} {'high+overlays':>20s} "
+          f"{'save_video fast':>16s}")
     for r in results:
-        print(f"{r['backend']:8s} {r['size']:>9s} {r['render_fps_overlays']:16.1f} "
-              f"{r['render_fps_plain']:13.1f} {r['save_video_fps']:11.1f}")
+        cells = [f"{r[k]:6.1f} ({r[k + '_cpu_ms']:5.0f} ms)"
+                 for k in ("fast_overlays", "fast_plain", "high_overlays")]
+        print(f"{r['backend']:8s} " + " ".join(f"{c:>20s}" for c in cells)
+              + f" {r['save_video_fps']:16.1f}")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(results, indent=2) + "\n")

@@ -17,10 +17,14 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 import posture_mj as pm  # noqa: E402
+from posture_mj.analytic.stance3d import manifold_state  # noqa: E402
+from posture_mj.models.stance3d import stance_geometry  # noqa: E402
 
 #: A slightly swayed pose per model so the joints are visible (paper state).
-POSES = {"dip_platform": [0.08, 0.0, 0.15, 0.0],
-         "torso": [0.25, 0.15, 0.4, 0.0, 0.0, 0.0]}  # theta forward, psi right, phi
+POSES = {"dip_platform": lambda model: [0.08, 0.0, 0.15, 0.0],
+         "torso": lambda model: [0.25, 0.15, 0.4, 0.0, 0.0, 0.0],  # theta fwd, psi right, phi
+         # on the closed chain's manifold: alpha_l = 8 deg forward, beta_bar_l = 8 deg
+         "stance3d": lambda model: manifold_state(0.14, 0.14, stance_geometry(model))}
 
 
 def preview(name: str, out: Path) -> Path:
@@ -29,7 +33,7 @@ def preview(name: str, out: Path) -> Path:
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home"))
     if name in POSES:
-        q, _ = model.coordinates.joint_state(np.array(POSES[name]))
+        q, _ = model.coordinates.joint_state(np.array(POSES[name](model)))
         d.qpos[model.coordinates.qpos_ids] = q
     mujoco.mj_forward(m, d)
     with mujoco.Renderer(m, 480, 480) as renderer:

@@ -65,8 +65,8 @@ def clip_report(traj_file: str, out_dir: str) -> dict:
     kw = {"width": W, "height": H, "fps": FPS, "end": 1.0}
     a = render.render_trajectory(traj, 0, **kw)
     b = render.render_trajectory(traj, 0, **kw)
-    first = render.save_video(traj, out / "a.mp4", 0, **kw)
-    second = render.save_video(traj, out / "b.mp4", 0, **kw)
+    first = render.save_video(traj, out / "a.mp4", 0, **kw)  # streams a third rendering
+    second = render.write_video(out / "b.mp4", b, FPS)
     frames, size, count = read_video(first)
     times = render.frame_times(0.0, 1.0, FPS)
     q = render.resample_qpos(model, traj, 0, times)
@@ -119,7 +119,7 @@ def test_one_second_clip(name, backend, trajectories, tmp_path):
     assert min(report["std"]) > 10.0, "a frame is (nearly) blank"
     assert min(report["distinct_colours"]) > 50
     assert report["identical_frames"], "the same trajectory rendered twice differs"
-    assert report["identical_files"], "the same trajectory encoded twice differs"
+    assert report["identical_files"], "save_video differs from the same frames encoded"
     # Where the body moves between two frames, the frames differ.
     moving = [c for c, m in zip(report["frame_change"], report["body_motion"], strict=True)
               if m > 1e-3]
@@ -180,6 +180,15 @@ def test_cameras_tracking_and_gif(dip_traj, tmp_path):
     gif = render.save_video(dip_traj, tmp_path / "clip.gif", 0, width=W + 1, height=H, fps=5.0)
     frames, size, count = read_video(gif)
     assert count == 5 and size == (W + 1, H)  # odd sizes are fine for GIF
+
+
+def test_quality_presets(dip_traj):
+    kw = {"width": W, "height": H, "fps": 2.0, "end": 0.5}
+    fast = render.render_trajectory(dip_traj, 0, **kw)
+    high = render.render_trajectory(dip_traj, 0, quality="high", **kw)
+    assert fast.shape == high.shape and not np.array_equal(fast, high)
+    with pytest.raises(pm.PostureError, match="unknown quality 'ultra'; available: fast, high"):
+        render.render_trajectory(dip_traj, 0, quality="ultra", **kw)
 
 
 def test_live_recorder(tmp_path):
