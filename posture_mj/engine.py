@@ -221,6 +221,8 @@ def simulate(
     mjm.opt.timestep = dt
     base_state = None if perturbation is None else perturbation.initial_base_state(base.names, dt)
     qpos0, qvel0 = _initial_rows(model, initial_state, n, base_state)
+    if model.definition.check_state is not None:
+        model.definition.check_state(model, qpos0, qvel0)
 
     batch = mujoco.batch.Batch(mjm, nsim=n, nthread=int(min(n_threads, n)))
     batch.reset()

@@ -15,6 +15,11 @@ Time base
     the run's final state (``final_qpos``) closes the last interval, so any ``fps`` works with
     any sample rate.
 
+Quality
+    ``'fast'`` (videos, default): no antialiasing and a shadow map of at most 1024, two to
+    three times faster with software OpenGL; ``'high'`` (stills, default): the model's own
+    settings (4x antialiasing).
+
 Overlays (:class:`Overlays`)
     * whole-body centre of mass (red sphere; the body segments are drawn half transparent so
       it shows), its plumb line and its ground projection (red disc), with a trail of the
@@ -1067,9 +1072,10 @@ def default_perturbation(model: PostureModel) -> Any:
     """The base signal used when a model is rendered without one given.
 
     ``model.definition.extra["render"]["perturbation"]`` (a :class:`Perturbation` or its CLI
-    text) when the model names one; otherwise a gentle sinusoidal push of the first base joint
-    (``1 m/s^2`` or ``1 rad/s^2`` at 0.5 Hz, cosine phase so the base oscillates about its home
-    position by about 10 cm), enough for the body to visibly sway; None without a base.
+    text) when the model names one; otherwise a gentle sinusoidal push of the first base joint:
+    ``1 cos(pi t)`` m/s^2 (rad/s^2 for a hinge), so a slide base oscillates between its home
+    position and 20 cm ahead with a 2 s period, enough for the body to visibly sway; None
+    without a base.
     """
     from .perturbations import Sinusoid, parse_perturbation
 

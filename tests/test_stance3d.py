@@ -287,3 +287,20 @@ def test_solver_and_explicit_methods_give_the_same_torques(stance, geom):
     np.testing.assert_allclose(f1t_tau, out["u1"], atol=1e-8)
     with pytest.raises(pm.PostureError, match="method"):
         pm.controllers.make("manifold_pd", stance, method="magic")
+
+
+def test_initial_states_off_the_manifold_are_refused(stance, geom):
+    good = ref.manifold_state(0.05, -0.05, geom, 0.1, 0.2)
+    pm.simulate(stance, "passive", duration=0.01, initial_state=good, progress=False)
+    bad = good.copy()
+    bad[1] += 0.01  # alpha_r != alpha_l violates (12)
+    with pytest.raises(pm.PostureError, match=r"violate the constraints \(12\)-\(15\)"):
+        pm.simulate(stance, "passive", duration=0.01, initial_state=bad, progress=False)
+    lo, _ = ref.free_range(geom)
+    with pytest.raises(pm.PostureError, match=r"outside the admissible range \(18\)"):
+        pm.simulate(stance, "passive", duration=0.01, progress=False,
+                    initial_state=np.r_[0, 0, lo - 0.1, 0, 0, 0, np.zeros(6)])
+    spin = good.copy()
+    spin[7] += 0.5  # alpha_r rate without alpha_l
+    with pytest.raises(pm.PostureError, match="not tangent"):
+        pm.simulate(stance, "passive", duration=0.01, initial_state=spin, progress=False)

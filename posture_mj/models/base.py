@@ -53,6 +53,9 @@ class ModelDef:
         Registry name of the paper's controller.
     fall_angle
         Absolute paper angle (rad) beyond which a path counts as fallen.
+    check_state
+        Optional ``check_state(model, qpos, qvel)`` raising :class:`PostureError` when an
+        initial state (``(n, nq)``, ``(n, nv)``) is outside the model's admissible set.
     """
 
     name: str
@@ -66,6 +69,7 @@ class ModelDef:
     default_controller: str
     fall_angle: float = np.pi / 2
     extra: Mapping[str, Any] = field(default_factory=dict)
+    check_state: Callable[[Any, np.ndarray, np.ndarray], None] | None = None
 
     @property
     def path(self) -> Path:

@@ -35,7 +35,13 @@ import mujoco
 import numpy as np
 
 from .. import anthropometry
-from ..analytic.stance3d import JOINT_NAMES, StanceGeometry
+from ..analytic.stance3d import (
+    JOINT_NAMES,
+    StanceGeometry,
+    free_range,
+    manifold_basis,
+    manifold_q,
+)
 from ..coordinates import JointCoordinates
 from ..errors import PostureError
 from . import register_model
@@ -189,6 +195,37 @@ def stance_geometry(model) -> StanceGeometry:
                           h_cu=d["h_cu"])
 
 
+#: Largest deviation (rad, rad/s) from the constraint manifold accepted in an initial state.
+STATE_TOLERANCE = 1e-6
+
+
+def check_state(model, qpos: np.ndarray, qvel: np.ndarray) -> None:
+    """Raise :class:`PostureError` unless every initial state lies on the constraint manifold:
+    ``beta_bar_l`` inside the range (18), the angles satisfying (12)-(15) and the rates tangent
+    to the manifold (``qdot = F1 p1dot``), each within :data:`STATE_TOLERANCE`."""
+    g = stance_geometry(model)
+    lo, hi = free_range(g)
+    coords = model.coordinates
+    q = qpos[:, coords.qpos_ids]
+    qd = qvel[:, coords.dof_ids]
+    hint = ("build one with posture_mj.analytic.stance3d.manifold_state(alpha_l, beta_bar_l, "
+            "geometry, dalpha_l, dbeta_bar_l)")
+    for i in range(q.shape[0]):
+        a, b = q[i, 0], q[i, 2]
+        if not lo < b < hi:
+            raise PostureError(f"stance3d initial beta_bar_l = {b:.4g} rad (path row {i}) is "
+                               f"outside the admissible range (18) ({lo:.4f}, {hi:.4f}) rad")
+        dev = float(np.abs(manifold_q(a, b, g) - q[i]).max())
+        if not dev <= STATE_TOLERANCE:
+            raise PostureError(f"stance3d initial angles (path row {i}) violate the constraints "
+                               f"(12)-(15) by {dev:.3g} rad (allowed {STATE_TOLERANCE:g}); "
+                               f"{hint}")
+        vdev = float(np.abs(manifold_basis(a, b, g) @ qd[i, [0, 2]] - qd[i]).max())
+        if not vdev <= STATE_TOLERANCE * max(1.0, float(np.abs(qd[i]).max())):
+            raise PostureError(f"stance3d initial rates (path row {i}) are not tangent to the "
+                               f"constraint manifold (deviation {vdev:.3g} rad/s); {hint}")
+
+
 DEFINITION = register_model(
     ModelDef(
         name="stance3d",
@@ -202,5 +239,6 @@ DEFINITION = register_model(
         default_dt=1e-3,
         default_controller="manifold_pd",
         fall_angle=np.pi / 2,
+        check_state=check_state,
     )
 )
