@@ -20,7 +20,9 @@ def unknown_name(kind: str, name: object, available: Iterable[str]) -> PostureEr
 
 
 def check_positive(name: str, value: object) -> float:
-    """Return ``value`` as a float if it is finite and > 0, else raise a clear error."""
+    """Return ``value`` as a float if it is a finite number > 0, else raise a clear error."""
+    if isinstance(value, (str, bytes, bool)):
+        raise PostureError(f"{name} must be a positive number, got {value!r}")
     try:
         v = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
