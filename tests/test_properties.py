@@ -53,7 +53,7 @@ def test_rates_that_divide_the_physics_rate(divisor, dt):
     rate = 1.0 / (dt * divisor)
     assert check_rate_divides("rate", rate, dt) == divisor
     with pytest.raises(pm.PostureError, match="does not divide"):
-        check_rate_divides("rate", rate * 1.37, dt)
+        check_rate_divides("rate", 1.0 / (dt * (divisor + 0.5)), dt)
 
 
 @SETTINGS
