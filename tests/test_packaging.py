@@ -22,7 +22,12 @@ def test_wheel_contains_models_and_loads_them_outside_the_source_tree(tmp_path):
     assert build.returncode == 0, build.stderr
     (wheel,) = wheels.glob("posture_mj-*.whl")
     names = zipfile.ZipFile(wheel).namelist()
-    assert "posture_mj/mjcf/dip_platform.xml" in names
+    for xml in (ROOT / "models").glob("*.xml"):
+        assert f"posture_mj/mjcf/{xml.name}" in names
+    # every subpackage of the source tree is in the wheel
+    for init in (ROOT / "posture_mj").rglob("__init__.py"):
+        rel = init.relative_to(ROOT).as_posix()
+        assert rel in names, f"{rel} is not in the wheel (add it to pyproject's packages)"
     assert any(n.startswith("posture_mj_controllers/") for n in names)
     target = tmp_path / "site"
     inst = subprocess.run(
@@ -36,6 +41,7 @@ def test_wheel_contains_models_and_loads_them_outside_the_source_tree(tmp_path):
         "from posture_mj.models import model_dir;"
         "assert str(model_dir()).startswith(%r);"
         "[pm.load_model(n) for n in pm.available_models()];"
+        "import posture_mj.suite, posture_mj.reproductions.hou;"
         "print(pm.available_models(), pm.controllers.available())"
     ) % ((str(target.resolve()),) * 3)
     run_dir = tmp_path / "elsewhere"
