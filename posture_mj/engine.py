@@ -36,6 +36,7 @@ import numpy as np
 from . import streams
 from .controllers import Controller, SimState, make, zero_order_hold_steps
 from .errors import PostureError, check_positive, check_rate_divides
+from .layout import choose_replicas, replicated_model
 from .linalg import apply_matrix
 from .models import PostureModel, load_model
 from .perturbations import Perturbation
@@ -48,7 +49,9 @@ BLOCK_STEPS = 2000
 #: ``Trajectory.end_reason`` of a path that ran the whole duration.
 COMPLETED = "completed"
 #: ``Trajectory.end_reason`` of a path MuJoCo reset (non-finite or huge state or controls).
-UNSTABLE = "unstable: MuJoCo reset the simulation (non-finite or huge state or controls)"
+UNSTABLE = "unstable: non-finite or huge state"
+#: States beyond this magnitude count as diverged (MuJoCo's own bound, mjMAXVAL).
+HUGE = 1e10
 
 
 def versions() -> dict[str, str]:
@@ -142,6 +145,7 @@ def simulate(
     paths: Sequence[int] | None = None,
     controller_params: dict[str, Any] | None = None,
     progress: bool | None = None,
+    replicas: int | None = None,
 ) -> Trajectory:
     """Simulate ``n_paths`` closed-loop paths of ``model`` at once.
 
@@ -177,6 +181,10 @@ def simulate(
         Parameters for a controller given by name.
     progress
         Show a progress bar (None: only on a terminal).
+    replicas
+        Paths per simulation (copies of the model as separate trees of one ``MjModel``,
+        :mod:`posture_mj.layout`); None chooses (1 for models with equality constraints).
+        Results do not depend on it.
 
     Returns
     -------
@@ -217,19 +225,42 @@ def simulate(
             raise PostureError(f"model {model.name!r} has no prescribed base to perturb")
         perturbation.check(base.names, n, dt, duration)
 
-    mjm = copy.copy(model.mjmodel)
+    if replicas is None:
+        replicas = choose_replicas(model, n, int(n_threads))
+    elif isinstance(replicas, bool) or not isinstance(replicas, (int, np.integer)) or replicas < 1:
+        raise PostureError(f"replicas must be an integer >= 1, got {replicas!r}")
+    replicas = int(min(replicas, n))
+    nsim = -(-n // replicas)
+    n_rows = nsim * replicas  # paths plus padding replicas in the last simulation
+    mjm = copy.copy(replicated_model(model, int(replicas)))
     mjm.opt.timestep = dt
+    # a reset would restart every replica of a simulation: the engine stops diverged paths
+    mjm.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
     base_state = None if perturbation is None else perturbation.initial_base_state(base.names, dt)
     qpos0, qvel0 = _initial_rows(model, initial_state, n, base_state)
     if model.definition.check_state is not None:
         model.definition.check_state(model, qpos0, qvel0)
+    nq, nv, nu = model.mjmodel.nq, model.mjmodel.nv, model.mjmodel.nu
+    home_q, home_v = _initial_rows(model, None, 1)
 
-    batch = mujoco.batch.Batch(mjm, nsim=n, nthread=int(min(n_threads, n)))
+    batch = mujoco.batch.Batch(mjm, nsim=nsim, nthread=int(min(n_threads, nsim)))
     batch.reset()
-    qpos, qvel, ctrl = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl")
-    qpos[:] = qpos0
-    qvel[:] = qvel0
+    # live (n_sim, replicas, ...) views of the batch's state rows
+    q3 = batch.bind("qpos").reshape(nsim, replicas, nq)
+    v3 = batch.bind("qvel").reshape(nsim, replicas, nv)
+    c3 = batch.bind("ctrl").reshape(nsim, replicas, nu)
+    q3[...] = np.concatenate([qpos0, np.repeat(home_q, n_rows - n, 0)]).reshape(q3.shape)
+    v3[...] = np.concatenate([qvel0, np.repeat(home_v, n_rows - n, 0)]).reshape(v3.shape)
     batch.forward()
+    if replicas == 1:  # one path per simulation: the bound arrays are the per-path arrays
+        qpos, qvel = q3.reshape(n_rows, nq), v3.reshape(n_rows, nv)
+    else:  # copies refreshed before the controller and the records read them
+        qpos, qvel = np.empty((n_rows, nq)), np.empty((n_rows, nv))
+
+    def refresh() -> None:
+        if replicas > 1:
+            np.copyto(qpos.reshape(q3.shape), q3)
+            np.copyto(qvel.reshape(v3.shape), v3)
 
     joint_act = model.joint_actuators
     ctrl_obj.reset(n)
@@ -244,30 +275,42 @@ def simulate(
     ctrl_streams = streams.PathStreams(seed, path_ids, streams.CONTROLLER)
 
     n_samples = n_steps // sample_every
-    rec_qpos = np.empty((n_samples, n, mjm.nq))
-    rec_qvel = np.empty((n_samples, n, mjm.nv))
-    rec_ctrl = np.empty((n_samples, n, mjm.nu))
+    rec_qpos = np.empty((n_samples, n, nq))
+    rec_qvel = np.empty((n_samples, n, nv))
+    rec_ctrl = np.empty((n_samples, n, nu))
     rec_acc = np.zeros((n_samples, n, base.n))
 
     period = math.lcm(sample_every, ctrl_every)
     block = max(period, (BLOCK_STEPS // period) * period)
-    add = np.zeros((block, n, mjm.nu))
+    add = np.zeros((block, n_rows, nu))
     acc = np.zeros((block, n, base.n))
-    held = np.zeros((n, mjm.nu))
-    state = SimState(t=0.0, qpos=qpos, qvel=qvel, batch=batch, paths=path_ids)
+    held = np.zeros((n_rows, nu))
+    add4, held3 = add.reshape(block, nsim, replicas, nu), held.reshape(nsim, replicas, nu)
+    state = SimState(t=0.0, qpos=qpos[:n], qvel=qvel[:n], batch=batch, paths=path_ids)
     bar = Progress(n_steps, f"simulate {model.name} x{n}", enabled=progress)
-    sim_time = batch.bind("time")
-    end_step = np.full(n, n_steps)  # first step a path did not complete
-    active: np.ndarray | None = None  # ids still stepping, once some path has ended
+    end_step = np.full(n, n_steps)  # the step at which a path was stopped
+    dead = np.zeros(n_rows, bool)
+    dead[n:] = True  # padding replicas carry no path
+    stepping: np.ndarray | None = None if n_rows == n else np.arange(nsim)
 
-    def watch(step: int) -> np.ndarray | None:
-        """Stop paths MuJoCo has reset (it resets a simulation whose state or controls become
-        non-finite or huge, restarting its clock): returns the ids still stepping."""
-        lagging = np.nonzero((sim_time < (step - 0.5) * dt) & (end_step == n_steps))[0]
-        if not len(lagging):
-            return active
-        end_step[lagging] = step - np.rint(sim_time[lagging] / dt).astype(int)
-        return np.nonzero(end_step == n_steps)[0]
+    def watch(step: int) -> None:
+        """Stop paths whose state is non-finite or huge (MuJoCo's automatic reset is off):
+        their replica is parked at home with zero controls, their records end here."""
+        nonlocal stepping
+        rows_q, rows_v = qpos[:n], qvel[:n]
+        bad = ~(np.isfinite(rows_q).all(1) & np.isfinite(rows_v).all(1)
+                & (np.abs(rows_q) < HUGE).all(1) & (np.abs(rows_v) < HUGE).all(1)) & ~dead[:n]
+        if not bad.any():
+            return
+        for i in np.nonzero(bad)[0]:
+            end_step[i] = step
+            q3[i // replicas, i % replicas] = home_q[0]
+            v3[i // replicas, i % replicas] = home_v[0]
+        dead[:n] |= bad
+        held[dead] = 0.0
+        refresh()
+        live = ~dead.reshape(nsim, replicas).all(1)
+        stepping = None if live.all() else np.nonzero(live)[0]
 
     for start in range(0, n_steps, block):
         nb = min(block, n_steps - start)
@@ -276,31 +319,40 @@ def simulate(
         if perturbation is not None:
             acc[:nb] = perturbation.acceleration(t_block, dt, base.names, platform_streams,
                                                  path_ids)
-            add[:nb, :, base.actuator_ids] = base.controls(acc[:nb])
+            add[:nb, :n, base.actuator_ids] = base.controls(acc[:nb])
         if noise_b is not None:
             xi = ctrl_streams.standard_normal(nb, noise_b.shape[1])
-            add[:nb, :, joint_act] += apply_matrix(xi, noise_b)
+            add[:nb, :n, joint_act] += apply_matrix(xi, noise_b)
+        if dead.any():
+            add[:nb, dead] = 0.0
         for j in range(nb):
             step = start + j
+            sample = step % sample_every == 0
+            if sample or step % ctrl_every == 0:
+                refresh()
+            if sample:
+                watch(step)
             if step % ctrl_every == 0:
                 state.t = step * dt
                 state.base_acc = acc[j]
                 u = ctrl_obj(state.t, state)
-                held[:, joint_act] = u
-            np.add(add[j], held, out=ctrl)
-            if step % sample_every == 0:
-                active = watch(step)
+                held[:n, joint_act] = u
+                if dead.any():
+                    held[dead] = 0.0
+            np.add(add4[j], held3, out=c3)
+            if sample:
                 s = step // sample_every
-                rec_qpos[s] = qpos
-                rec_qvel[s] = qvel
-                rec_ctrl[s] = ctrl
+                rec_qpos[s] = qpos[:n]
+                rec_qvel[s] = qvel[:n]
+                rec_ctrl[s] = held[:n] + add[j, :n]
                 rec_acc[s] = acc[j]
-            if active is None:
+            if stepping is None:
                 batch.step()
-            elif len(active):
-                batch.step(active)
+            elif len(stepping):
+                batch.step(stepping)
         bar.update(nb)
     bar.close()
+    refresh()
     watch(n_steps)
     ended = end_step < n_steps
     for i in np.nonzero(ended)[0]:  # records from the failing step on are not physics
@@ -336,8 +388,8 @@ def simulate(
         base_pos=qp[:, :, base.qpos_ids],
         state=coords.paper_state(qp, qv),
         forces=coords.forces_from_ctrl(cu),
-        final_qpos=np.where(ended[:, None], np.nan, qpos),
-        final_qvel=np.where(ended[:, None], np.nan, qvel),
+        final_qpos=np.where(ended[:, None], np.nan, qpos[:n]),
+        final_qvel=np.where(ended[:, None], np.nan, qvel[:n]),
         end_time=end_step * dt,
         end_reason=tuple(UNSTABLE if e else COMPLETED for e in ended),
         joint_names=model.joint_names,

@@ -165,3 +165,35 @@ def test_trajectory_save_load_round_trip(dip, tmp_path):
         pm.Trajectory.load(bad)
     with pytest.raises(pm.PostureError, match="does not exist"):
         pm.Trajectory.load(tmp_path / "missing.npz")
+
+
+@pytest.mark.parametrize("name", ["dip_platform", "torso"])
+def test_every_batch_layout_gives_identical_trajectories(name):
+    """Paths as separate simulations or as replicas inside one MjModel: bit-identical."""
+    model = pm.load_model(name)
+    kw = dict(duration=0.3, n_paths=7, seed=3, progress=False, sample_rate=100.0)
+    if name == "dip_platform":
+        kw["perturbation"] = WHITE
+    ref = pm.simulate(model, **kw, replicas=1, n_threads=1)
+    for replicas, threads in ((3, 2), (7, 1), (None, 2)):
+        other = pm.simulate(model, **kw, replicas=replicas, n_threads=threads)
+        assert np.array_equal(other.qpos, ref.qpos), replicas
+        assert np.array_equal(other.ctrl, ref.ctrl), replicas
+        assert np.array_equal(other.final_qvel, ref.final_qvel), replicas
+
+
+def test_a_diverging_path_stops_and_the_others_continue(dip):
+    """Huge gains on one path (per-path initial state far off): it is stopped and recorded,
+    its replica neighbours are unaffected."""
+    x0 = np.zeros((6, 4))
+    x0[2] = [1e6, 1e8, 0.0, 0.0]  # path 2 starts absurdly far: it diverges at once
+    kw = dict(duration=0.2, n_paths=6, seed=1, progress=False, initial_state=x0,
+              controller_params={"noise_std": 0.0})
+    packed = pm.simulate(dip, **kw, replicas=3)
+    alone = pm.simulate(dip, **kw, replicas=1)
+    assert packed.end_reason[2].startswith("unstable") and packed.end_time[2] < 0.2
+    assert all(r == "completed" for i, r in enumerate(packed.end_reason) if i != 2)
+    assert np.isnan(packed.qpos[2, -1]).all() and np.isnan(packed.final_qpos[2]).all()
+    keep = [0, 1, 3, 4, 5]
+    assert np.array_equal(packed.qpos[keep], alone.qpos[keep])
+    assert packed.summary()["ended_early"] == {packed.end_reason[2]: 1}

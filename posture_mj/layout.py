@@ -1,0 +1,88 @@
+"""Batch layouts: many paths as replicas of the model inside one ``MjModel``.
+
+Stepping ``R`` independent copies of a small model as separate kinematic trees of one
+``MjModel`` costs far less per copy than ``R`` separate ``MjData`` (one ``mj_step`` call, one
+state row, contiguous memory).  The engine puts ``n_paths`` paths into ``n_sim`` simulations of
+``R`` replicas each and steps them with ``mujoco.batch.Batch``.
+
+Bit-identity: a tree's dynamics in MuJoCo use only that tree's dofs (no contacts; the models
+here have none), so a replica computes exactly what the single model computes;
+``tests/test_engine.py`` checks that every layout gives identical trajectories.  Models with
+equality constraints are not replicated (the constraint solver works on all trees at once, so
+its iterations could couple them).
+
+Replica ``r`` is the model's spec attached with the prefix ``r{r}/`` (replica 0 keeps the
+original names), so its qpos, qvel, ctrl and body ids are those of the model plus ``r`` times
+the model's sizes (checked when a layout is built).  MuJoCo's automatic reset is disabled in
+replicated models: a reset would restart every replica of the simulation, not just the one that
+diverged; the engine detects and stops diverged paths itself.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import mujoco
+
+from .errors import PostureError
+
+_CACHE: dict[tuple[Any, ...], mujoco.MjModel] = {}
+
+
+def can_replicate(model: Any) -> bool:
+    """Whether ``model``'s paths may share a simulation (no equality constraints)."""
+    return model.mjmodel.neq == 0
+
+
+def choose_replicas(model: Any, n_paths: int, n_threads: int) -> int:
+    """Replicas per simulation: about two simulations per thread, at most all the paths."""
+    if not can_replicate(model) or n_paths < 2 * n_threads:
+        return 1
+    return math.ceil(n_paths / (2 * n_threads))
+
+
+def _spec(model: Any) -> mujoco.MjSpec:
+    spec = mujoco.MjSpec.from_file(str(model.definition.path))
+    model.definition.build(spec, dict(model.params))
+    return spec
+
+
+def replicated_model(model: Any, replicas: int) -> mujoco.MjModel:
+    """``model`` with ``replicas`` copies as separate trees (cached per model and count)."""
+    if replicas == 1:
+        return model.mjmodel
+    if not can_replicate(model):
+        raise PostureError(f"model {model.name!r} has equality constraints and cannot be "
+                           "replicated; use replicas=1")
+    key = (model.name, tuple(sorted((k, str(v)) for k, v in model.params.items())), replicas)
+    if key in _CACHE:
+        return _CACHE[key]
+    parent = _spec(model)
+    roots = [b for b in parent.worldbody.bodies]
+    for k in list(parent.keys):
+        parent.delete(k)
+    for r in range(1, replicas):
+        child = _spec(model)
+        for body in roots:
+            parent.worldbody.add_frame().attach_body(child.body(body.name), f"r{r}/", "")
+    parent.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+    rep = parent.compile()
+    base = model.mjmodel
+    sizes = ("nq", "nv", "nu", "nbody")
+    if any(getattr(rep, s) - (0 if s != "nbody" else 1)
+           != replicas * (getattr(base, s) - (0 if s != "nbody" else 1)) for s in sizes):
+        raise PostureError(f"replicating {model.name!r} did not give {replicas} copies")
+    for r in (1, replicas - 1):  # the layout contract: offsets are r times the sizes
+        for j in range(base.njnt):
+            name = mujoco.mj_id2name(base, mujoco.mjtObj.mjOBJ_JOINT, j)
+            jr = mujoco.mj_name2id(rep, mujoco.mjtObj.mjOBJ_JOINT, f"r{r}/{name}")
+            if rep.jnt_qposadr[jr] != base.jnt_qposadr[j] + r * base.nq:
+                raise PostureError(f"replica {r} of {model.name!r} is not laid out in order")
+        for a in range(base.nu):
+            name = mujoco.mj_id2name(base, mujoco.mjtObj.mjOBJ_ACTUATOR, a)
+            if mujoco.mj_name2id(rep, mujoco.mjtObj.mjOBJ_ACTUATOR, f"r{r}/{name}") != (
+                    a + r * base.nu):
+                raise PostureError(f"replica {r} of {model.name!r} is not laid out in order")
+    _CACHE[key] = rep
+    return rep
