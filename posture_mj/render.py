@@ -812,8 +812,12 @@ def _plan(traj: Trajectory, *, path: Any, model: Any, width: Any, height: Any, c
     paths = check_paths(traj, path)
     rows, cols = _grid(len(paths), columns)
     w, h = check_size(width, height, even=False)
-    if even:
-        check_size(w * cols, h * rows, even=True) if (w * cols) % 2 or (h * rows) % 2 else None
+    if even and ((w * cols) % 2 or (h * rows) % 2):
+        if rows * cols == 1:
+            check_size(w, h, even=True)  # raises, naming width or height
+        raise PostureError(f"the {cols} x {rows} grid frame is {w * cols} x {h * rows} pixels; "
+                           f"MP4 video (H.264, yuv420p) needs even frame sizes: use an even "
+                           f"width and height per view")
     camera = check_camera(model, camera)
     ov = Overlays.coerce(overlays)
     if times is None:
@@ -861,12 +865,13 @@ def _frames(traj: Trajectory, plan: _Plan, *, trails: bool) -> Iterator[np.ndarr
 
 
 def render_trajectory(traj: Trajectory, path: int | Sequence[int] | str | None = 0, *,
-                      model: PostureModel | str | None = None, width: int = 320,
-                      height: int = 240, fps: float = 30.0, camera: Any = "side",
+                      model: PostureModel | str | None = None, width: int = 640,
+                      height: int = 480, fps: float = 30.0, camera: Any = "side",
                       overlays: Overlays | bool | None = True, columns: int | None = None,
                       start: float | None = None, end: float | None = None,
                       quality: str = "fast") -> np.ndarray:
-    """Render a trajectory to frames ``(n_frames, H, W, 3)`` uint8.
+    """Render a trajectory to frames ``(n_frames, H, W, 3)`` uint8 (all held in memory;
+    :func:`save_video` streams long clips to a file instead).
 
     Parameters
     ----------
@@ -1091,7 +1096,7 @@ def default_perturbation(model: PostureModel) -> Any:
 
 
 def render_simulation(model: PostureModel | str, controller: Any = None, *, duration: float,
-                      path: Any = 0, width: int = 320, height: int = 240, fps: float = 30.0,
+                      path: Any = 0, width: int = 640, height: int = 480, fps: float = 30.0,
                       camera: Any = "side", overlays: Overlays | bool | None = True,
                       quality: str = "fast",
                       **simulate_kwargs: Any) -> tuple[np.ndarray, Trajectory]:

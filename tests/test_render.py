@@ -223,6 +223,7 @@ def _no_output(folder: Path) -> None:
     ({"height": 7}, "height must be a whole number of pixels in 16..4096"),
     ({"fps": 0}, "fps must be a finite number > 0"),
     ({"path": 5}, "path 5 out of range; this trajectory has 2 path(s): 0..1"),
+    ({"path": [0, 1], "width": 33, "height": 47}, "the 2 x 1 grid frame is 66 x 47 pixels"),
     ({"start": 0.5, "end": 2.0}, "must lie in the trajectory's 0..1 s"),
 ])
 def test_bad_video_arguments(dip_traj, tmp_path, kwargs, needle):
@@ -321,6 +322,7 @@ def test_package_import_is_lazy():
 
 
 def test_cli_render_model_osmesa_and_stills(tmp_path, trajectories):
+    assert "--still T1,T2,..." in _cli("render", "--help").stdout
     out = tmp_path / "dip.mp4"
     proc = _cli("render", "dip_platform", "--out", str(out), "--backend", "osmesa",
                 "--duration", "0.5", "--fps", "10", "--width", str(W), "--height", str(H))
