@@ -12,7 +12,8 @@ equality constraints are not replicated (the constraint solver works on all tree
 its iterations could couple them).
 
 Replica ``r`` is the model's spec attached with the prefix ``r{r}/`` (replica 0 keeps the
-original names), so its qpos, qvel, ctrl and body ids are those of the model plus ``r`` times
+original names; the others carry no geoms, cameras, lights, sites or materials: the models' geoms
+are visual only and the physics comes from explicit inertials), so its qpos, qvel, ctrl and body ids are those of the model plus ``r`` times
 the model's sizes (checked when a layout is built).  MuJoCo's automatic reset is disabled in
 replicated models: a reset would restart every replica of the simulation, not just the one that
 diverged; the engine detects and stops diverged paths itself.
@@ -42,9 +43,13 @@ def choose_replicas(model: Any, n_paths: int, n_threads: int) -> int:
     return math.ceil(n_paths / (2 * n_threads))
 
 
-def _spec(model: Any) -> mujoco.MjSpec:
+def _spec(model: Any, physics_only: bool = False) -> mujoco.MjSpec:
     spec = mujoco.MjSpec.from_file(str(model.definition.path))
     model.definition.build(spec, dict(model.params))
+    if physics_only:  # replicas are never rendered: drop what only the renderer needs
+        for kind in ("geoms", "cameras", "lights", "sites", "materials", "textures", "keys"):
+            for element in list(getattr(spec, kind)):
+                spec.delete(element)
     return spec
 
 
@@ -63,7 +68,7 @@ def replicated_model(model: Any, replicas: int) -> mujoco.MjModel:
     for k in list(parent.keys):
         parent.delete(k)
     for r in range(1, replicas):
-        child = _spec(model)
+        child = _spec(model, physics_only=True)
         for body in roots:
             parent.worldbody.add_frame().attach_body(child.body(body.name), f"r{r}/", "")
     parent.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
