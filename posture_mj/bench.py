@@ -15,7 +15,16 @@ Cases (DIP on a platform, ``state_feedback`` with K of (C-1), sigma_w = 0.4, sig
     MuJoCo user would write it;
 (d) ``numpy_em``: the paper's vectorised Euler-Maruyama of (A-6) over the same N paths, with
     ``np.linalg.solve`` on each 2x2 system (``solve``) and with the explicit inverse
-    (``closed_form``, hand-optimised).
+    (``closed_form``, hand-optimised);
+(e) ``numba_em``: the closed-form scheme compiled with numba, when numba is installed (an honest
+    specialised upper bound; numba is not a dependency).
+
+Then the engine for every model with its paper controller and noise (``dip_platform``:
+``state_feedback``, sigma_w = 0.4, sigma_v = 0.5; ``stance3d``: ``manifold_pd``; ``torso``:
+``onoff_pd`` on the walking base) for N in {1, 64, 500}, 1 and 2 threads, control at the physics
+rate and decimated; the single-path stance3d 10 s figure (times faster than real time); and the
+memory a 500-path x 100 s DIP study recorded at 100 Hz needs (measured on a shorter run in a
+subprocess, scaled by the number of samples).
 """
 
 from __future__ import annotations
@@ -133,57 +142,218 @@ def machine_info() -> dict[str, Any]:
     }
 
 
+def _numba_em(model, n_paths: int, n_steps: int) -> Callable[[], None] | None:
+    try:
+        import numba  # type: ignore[import-not-found]
+    except ImportError:
+        return None
+    h = ref.DipParameters.from_derived(model.derived).h()
+    dt = model.default_dt
+    k = K_C1
+
+    @numba.njit(cache=False, fastmath=False)
+    def loop(x, w, v, n_steps):  # pragma: no cover - compiled
+        for j in range(n_steps):
+            for i in range(x.shape[0]):
+                th1, d1, th2, d2 = x[i, 0], x[i, 1], x[i, 2], x[i, 3]
+                t1 = -(k[0, 0] * th1 + k[0, 1] * d1 + k[0, 2] * th2 + k[0, 3] * d2) + v[j, i, 0]
+                t2 = -(k[1, 0] * th1 + k[1, 1] * d1 + k[1, 2] * th2 + k[1, 3] * d2) + v[j, i, 1]
+                c12 = np.cos(th1 - th2)
+                s12 = np.sin(th1 - th2)
+                r1 = t1 + h[5] * np.sin(th1) - h[3] * d2 * d2 * s12 - h[0] * np.cos(th1) * w[j, i]
+                r2 = t2 + h[6] * np.sin(th2) + h[3] * d1 * d1 * s12 - h[1] * np.cos(th2) * w[j, i]
+                det = h[2] * h[4] - (h[3] * c12) ** 2
+                a1 = (h[4] * r1 - h[3] * c12 * r2) / det
+                a2 = (h[2] * r2 - h[3] * c12 * r1) / det
+                x[i, 0] = th1 + dt * d1
+                x[i, 1] = d1 + dt * a1
+                x[i, 2] = th2 + dt * d2
+                x[i, 3] = d2 + dt * a2
+
+    def run() -> None:
+        rng = np.random.default_rng(0)
+        x = np.zeros((n_paths, 4))
+        block = 1000
+        for start in range(0, n_steps, block):
+            nb = min(block, n_steps - start)
+            w = rng.normal(0.0, 0.4, (nb, n_paths)) / np.sqrt(dt)
+            v = rng.normal(0.0, 0.5, (nb, n_paths, 2)) / np.sqrt(dt)
+            loop(x, w, v, nb)
+
+    loop(np.zeros((1, 4)), np.zeros((1, 1)), np.zeros((1, 1, 2)), 1)  # compile outside timing
+    return run
+
+
+def _model_case(name: str, n_paths: int, n_threads: int, decimated: bool,
+                n_steps: int) -> tuple[Callable[[], None], int]:
+    """The engine on ``name`` with its paper controller and noise; returns (run, path-steps)."""
+    from .perturbations import WalkingBase
+
+    model = load_model(name)
+    dt = model.default_dt
+    kw: dict[str, Any] = {}
+    if name == "dip_platform":
+        kw = {"perturbation": WhiteNoise(0.4), "control_rate": 1000.0 if decimated else None}
+    elif name == "stance3d":
+        from .analytic.stance3d import manifold_state
+        from .models.stance3d import stance_geometry
+
+        kw = {"initial_state": manifold_state(0.05, -0.05, stance_geometry(model)),
+              "control_rate": 200.0 if decimated else None,
+              "controller_params": {"disturbance_amplitude": 2.0}}
+    elif name == "torso":
+        kw = {"perturbation": WalkingBase(lateral=False), "initial_state": [0.3, -0.25, 0, 0],
+              "control_rate": 100.0 if decimated else None}
+        model = load_model("torso", self_rotation=False)
+    sample = 100.0
+    period = round(1.0 / (sample * dt))
+    n_steps = max(period, (n_steps // period) * period)
+
+    def run() -> None:
+        simulate(model, None, duration=n_steps * dt, n_paths=n_paths, seed=1,
+                 n_threads=n_threads, sample_rate=sample, progress=False, **kw)
+
+    return run, n_steps * n_paths
+
+
+def _stance3d_realtime(repeats: int) -> float:
+    from .analytic.stance3d import manifold_state
+    from .models.stance3d import stance_geometry
+
+    model = load_model("stance3d")
+    x0 = manifold_state(np.radians(5), -np.radians(5), stance_geometry(model))
+    wall = _median_time(lambda: simulate(model, "manifold_pd", duration=10.0, initial_state=x0,
+                                         progress=False), repeats)
+    return 10.0 / wall
+
+
+def _peak_rss(n_paths: int, duration: float) -> tuple[float, float]:
+    """(peak resident MiB, trajectory MiB) of one DIP study in a fresh process."""
+    import subprocess
+    import sys
+
+    code = (
+        "import resource, posture_mj as pm;"
+        f"t = pm.simulate('dip_platform', duration={duration}, n_paths={n_paths}, seed=1,"
+        " perturbation=pm.perturbations.WhiteNoise(0.4), progress=False);"
+        "peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss;"
+        "rec = sum(getattr(t, k).nbytes for k in ('qpos','qvel','ctrl','base_acc','base_pos',"
+        "'state','forces'));"
+        "print(peak, rec)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=900, check=True).stdout.split()
+    return float(out[-2]) / 1024, float(out[-1]) / 2**20
+
+
+def _memory(n_paths: int, duration: float) -> dict[str, float]:
+    """Peak memory of a ``n_paths`` DIP study recorded at 100 Hz, measured at ``duration`` and
+    twice that, extrapolated linearly to 100 s (the records grow with the samples)."""
+    p1, r1 = _peak_rss(n_paths, duration)
+    p2, r2 = _peak_rss(n_paths, 2 * duration)
+    slope = (p2 - p1) / duration
+    return {"paths": n_paths, "measured_durations_s": [duration, 2 * duration],
+            "peak_rss_MiB": [p1, p2], "trajectory_MiB": [r1, r2],
+            "estimated_peak_MiB_at_100s": p1 + slope * (100.0 - duration),
+            "estimated_trajectory_MiB_at_100s": r1 * 100.0 / duration}
+
+
 def run_benchmarks(quick: bool = False, json_path: str | None = None,
                    n_threads: int | None = None, n_paths: int = 500,
                    echo: Callable[[str], None] = print) -> dict[str, Any]:
-    """Run every case; print a table; optionally write JSON.  Returns the results."""
+    """Run every case; print tables; optionally write JSON.  Returns the results."""
     model = load_model("dip_platform")
     threads = n_threads or os.cpu_count() or 1
-    repeats = 3
-    steps = 1000 if quick else 5000  # batched cases
-    raw_steps = 20000 if quick else 100000
-    naive_steps = 1000 if quick else 5000
-    cases: list[tuple[str, Callable[[], None], int]] = [
-        ("raw_mujoco (1 model, C loop)", _raw_mujoco(model, raw_steps), raw_steps),
-        (f"raw_batch (N={n_paths}, {threads} threads, open loop)",
+    repeats = 1 if quick else 3
+    steps = 300 if quick else 5000  # batched cases
+    raw_steps = 5000 if quick else 100000
+    naive_steps = 300 if quick else 5000
+    cases: list[tuple[str, Callable[[], None] | None, int]] = [
+        ("(a) raw_mujoco (1 model, C loop)", _raw_mujoco(model, raw_steps), raw_steps),
+        (f"    raw_batch (N={n_paths} MjData, {threads} threads, open loop)",
          _raw_batch(model, n_paths, steps, threads), steps * n_paths),
-        (f"engine (N={n_paths}, control at physics rate)",
+        (f"(b) engine (N={n_paths}, control at physics rate)",
          _engine(model, n_paths, steps, threads, None), steps * n_paths),
-        (f"engine (N={n_paths}, control at 1 kHz)",
+        (f"(b) engine (N={n_paths}, control at 1 kHz)",
          _engine(model, n_paths, steps, threads, 1000.0), steps * n_paths),
-        ("naive_python (per-path mj_step loop)", _naive_python(model, naive_steps), naive_steps),
-        (f"numpy_em solve (N={n_paths}, paper's way)",
+        ("(c) naive_python (per-path mj_step loop)", _naive_python(model, naive_steps),
+         naive_steps),
+        (f"(d) numpy_em solve (N={n_paths}, the paper's way)",
          _numpy_em(model, n_paths, steps, "solve"), steps * n_paths),
-        (f"numpy_em closed_form (N={n_paths}, hand-optimised)",
+        (f"(d) numpy_em closed_form (N={n_paths}, hand-optimised)",
          _numpy_em(model, n_paths, steps, "closed_form"), steps * n_paths),
+        (f"(e) numba_em closed_form (N={n_paths})", _numba_em(model, n_paths, steps),
+         steps * n_paths),
     ]
-    results: dict[str, Any] = {"machine": machine_info(), "n_paths": n_paths,
-                               "threads": threads, "repeats": repeats, "cases": {}}
+    results: dict[str, Any] = {"machine": machine_info(), "n_paths": n_paths, "quick": quick,
+                               "threads": threads, "repeats": repeats, "cases": {},
+                               "models": {}}
     echo(f"posture-mj bench: us per path-step, median of {repeats} "
          f"({'quick' if quick else 'full'}; {threads} threads)")
+    echo("DIP on a platform, state_feedback + noise, against peers:")
     for name, fn, work in cases:
-        fn()  # warm up (allocations, caches)
+        if fn is None:
+            results["cases"][name.strip()] = {"us_per_path_step": None,
+                                              "note": "numba not installed"}
+            echo(f"  {name:56s}   (numba not installed)")
+            continue
+        fn()  # warm up (allocations, caches, replicated-model compile)
         t = _median_time(fn, repeats)
         us = 1e6 * t / work
-        results["cases"][name] = {"us_per_path_step": us, "path_steps": work}
-        echo(f"  {name:52s} {us:9.3f}")
-    c = {k.split(" ")[0] + (" 1k" if "1 kHz" in k else "") + (" cf" if "closed" in k else ""): v[
-        "us_per_path_step"] for k, v in results["cases"].items()}
+        results["cases"][name.strip()] = {"us_per_path_step": us, "path_steps": work}
+        echo(f"  {name:56s} {us:9.3f}")
+    c = {k.split(" ")[1]: v["us_per_path_step"] for k, v in results["cases"].items()
+         if "1 kHz" not in k and "closed_form" not in k}
+    c["engine_1k"] = results["cases"][f"(b) engine (N={n_paths}, control at 1 kHz)"][
+        "us_per_path_step"]
+    c["numpy_cf"] = results["cases"][f"(d) numpy_em closed_form (N={n_paths}, hand-optimised)"][
+        "us_per_path_step"]
     ratios = {
         "engine / raw_mujoco": c["engine"] / c["raw_mujoco"],
-        "engine / raw_batch": c["engine"] / c["raw_batch"],
         "naive_python / engine": c["naive_python"] / c["engine"],
         "engine / numpy_em(solve)": c["engine"] / c["numpy_em"],
-        "engine / numpy_em(closed_form)": c["engine"] / c["numpy_em cf"],
-        "engine 1kHz / raw_mujoco": c["engine 1k"] / c["raw_mujoco"],
+        "engine / numpy_em(closed_form)": c["engine"] / c["numpy_cf"],
+        "engine 1 kHz / raw_mujoco": c["engine_1k"] / c["raw_mujoco"],
     }
+    if c.get("numba_em"):
+        ratios["engine / numba_em"] = c["engine"] / c["numba_em"]
     results["ratios"] = ratios
     echo("ratios (same run):")
     for k, v in ratios.items():
         echo(f"  {k:40s} {v:8.2f}")
+
+    echo("engine per model (paper controller and noise), us per path-step:")
+    grid_n = (1, 64) if quick else (1, 64, 500)
+    budget = {"dip_platform": 200 if quick else 3000, "stance3d": 100 if quick else 1000,
+              "torso": 200 if quick else 3000}
+    for name in ("dip_platform", "stance3d", "torso"):
+        rows = {}
+        for n in grid_n:
+            for th in sorted({1, threads}):
+                for dec in (False, True):
+                    steps_n = budget[name] if n > 1 else 10 * budget[name]
+                    fn, work = _model_case(name, n, th, dec, steps_n)
+                    fn()
+                    us = 1e6 * _median_time(fn, repeats) / work
+                    key = f"N={n} threads={th} control={'decimated' if dec else 'physics'}"
+                    rows[key] = us
+                    echo(f"  {name:13s} {key:42s} {us:9.3f}")
+        results["models"][name] = rows
+    rt = _stance3d_realtime(repeats)
+    results["stance3d_single_path_10s_times_real_time"] = rt
+    echo(f"stance3d, 1 path, 10 s with manifold_pd at dt = 1 ms: {rt:.1f} x real time")
+    mem = _memory(n_paths, 0.5 if quick else 4.0)
+    results["memory"] = mem
+    echo(f"memory, {n_paths} paths x 100 s recorded at 100 Hz: about "
+         f"{mem['estimated_peak_MiB_at_100s']:.0f} MiB peak "
+         f"({mem['estimated_trajectory_MiB_at_100s']:.0f} MiB of trajectory; measured "
+         f"{mem['peak_rss_MiB'][0]:.0f} and {mem['peak_rss_MiB'][1]:.0f} MiB at "
+         f"{mem['measured_durations_s'][0]:g} and {mem['measured_durations_s'][1]:g} s)")
     if json_path:
         path = Path(json_path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(results, indent=2) + "\n")
+        tmp = path.with_name(f".tmp-{path.name}")
+        tmp.write_text(json.dumps(results, indent=2) + "\n")
+        tmp.replace(path)
         echo(f"wrote {path}")
     return results

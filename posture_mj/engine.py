@@ -275,10 +275,11 @@ def simulate(
     ctrl_streams = streams.PathStreams(seed, path_ids, streams.CONTROLLER)
 
     n_samples = n_steps // sample_every
-    rec_qpos = np.empty((n_samples, n, nq))
-    rec_qvel = np.empty((n_samples, n, nv))
-    rec_ctrl = np.empty((n_samples, n, nu))
-    rec_acc = np.zeros((n_samples, n, base.n))
+    # records in the Trajectory's [path, sample, ...] layout from the start (no transposes)
+    rec_qpos = np.empty((n, n_samples, nq))
+    rec_qvel = np.empty((n, n_samples, nv))
+    rec_ctrl = np.empty((n, n_samples, nu))
+    rec_acc = np.zeros((n, n_samples, base.n))
 
     period = math.lcm(sample_every, ctrl_every)
     block = max(period, (BLOCK_STEPS // period) * period)
@@ -342,10 +343,10 @@ def simulate(
             np.add(add4[j], held3, out=c3)
             if sample:
                 s = step // sample_every
-                rec_qpos[s] = qpos[:n]
-                rec_qvel[s] = qvel[:n]
-                rec_ctrl[s] = held[:n] + add[j, :n]
-                rec_acc[s] = acc[j]
+                rec_qpos[:, s] = qpos[:n]
+                rec_qvel[:, s] = qvel[:n]
+                np.add(held[:n], add[j, :n], out=rec_ctrl[:, s])
+                rec_acc[:, s] = acc[j]
             if stepping is None:
                 batch.step()
             elif len(stepping):
@@ -358,13 +359,10 @@ def simulate(
     for i in np.nonzero(ended)[0]:  # records from the failing step on are not physics
         first = -(-end_step[i] // sample_every)
         for rec in (rec_qpos, rec_qvel, rec_ctrl, rec_acc):
-            rec[first:, i] = np.nan
-
-    def per_path(a: np.ndarray) -> np.ndarray:
-        return np.ascontiguousarray(a.transpose(1, 0, 2))
+            rec[i, first:] = np.nan
 
     coords = model.coordinates
-    qp, qv, cu = per_path(rec_qpos), per_path(rec_qvel), per_path(rec_ctrl)
+    qp, qv, cu = rec_qpos, rec_qvel, rec_ctrl
     metadata = {
         **model.describe(),
         "controller": ctrl_obj.describe(),
@@ -384,7 +382,7 @@ def simulate(
         qpos=qp,
         qvel=qv,
         ctrl=cu,
-        base_acc=per_path(rec_acc),
+        base_acc=rec_acc,
         base_pos=qp[:, :, base.qpos_ids],
         state=coords.paper_state(qp, qv),
         forces=coords.forces_from_ctrl(cu),

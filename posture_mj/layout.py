@@ -12,11 +12,12 @@ equality constraints are not replicated (the constraint solver works on all tree
 its iterations could couple them).
 
 Replica ``r`` is the model's spec attached with the prefix ``r{r}/`` (replica 0 keeps the
-original names; the others carry no geoms, cameras, lights, sites or materials: the models' geoms
-are visual only and the physics comes from explicit inertials), so its qpos, qvel, ctrl and body ids are those of the model plus ``r`` times
-the model's sizes (checked when a layout is built).  MuJoCo's automatic reset is disabled in
-replicated models: a reset would restart every replica of the simulation, not just the one that
-diverged; the engine detects and stops diverged paths itself.
+original names; the others carry no geoms, cameras, lights, sites or materials: the models'
+geoms are visual only and the physics comes from explicit inertials), so its qpos, qvel, ctrl
+and body ids are those of the model plus ``r`` times the model's sizes (checked when a layout is
+built). MuJoCo's automatic reset is disabled in replicated models: a reset would restart every
+replica of the simulation, not just the one that diverged; the engine detects and stops diverged
+paths itself.
 """
 
 from __future__ import annotations
