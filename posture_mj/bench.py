@@ -216,15 +216,15 @@ def _model_case(name: str, n_paths: int, n_threads: int, decimated: bool,
     return run, n_steps * n_paths
 
 
-def _stance3d_realtime(repeats: int) -> float:
+def _stance3d_realtime(repeats: int, duration: float = 10.0) -> float:
     from .analytic.stance3d import manifold_state
     from .models.stance3d import stance_geometry
 
     model = load_model("stance3d")
     x0 = manifold_state(np.radians(5), -np.radians(5), stance_geometry(model))
-    wall = _median_time(lambda: simulate(model, "manifold_pd", duration=10.0, initial_state=x0,
-                                         progress=False), repeats)
-    return 10.0 / wall
+    wall = _median_time(lambda: simulate(model, "manifold_pd", duration=duration,
+                                         initial_state=x0, progress=False), repeats)
+    return duration / wall
 
 
 def _peak_rss(n_paths: int, duration: float) -> tuple[float, float]:
@@ -265,9 +265,9 @@ def run_benchmarks(quick: bool = False, json_path: str | None = None,
     model = load_model("dip_platform")
     threads = n_threads or os.cpu_count() or 1
     repeats = 1 if quick else 3
-    steps = 300 if quick else 5000  # batched cases
-    raw_steps = 5000 if quick else 100000
-    naive_steps = 300 if quick else 5000
+    steps = 100 if quick else 5000  # batched cases
+    raw_steps = 2000 if quick else 100000
+    naive_steps = 200 if quick else 5000
     cases: list[tuple[str, Callable[[], None] | None, int]] = [
         ("(a) raw_mujoco (1 model, C loop)", _raw_mujoco(model, raw_steps), raw_steps),
         (f"    raw_batch (N={n_paths} MjData, {threads} threads, open loop)",
@@ -323,15 +323,15 @@ def run_benchmarks(quick: bool = False, json_path: str | None = None,
         echo(f"  {k:40s} {v:8.2f}")
 
     echo("engine per model (paper controller and noise), us per path-step:")
-    grid_n = (1, 64) if quick else (1, 64, 500)
-    budget = {"dip_platform": 200 if quick else 3000, "stance3d": 100 if quick else 1000,
-              "torso": 200 if quick else 3000}
+    grid_n = (1, 8) if quick else (1, 64, 500)
+    budget = {"dip_platform": 100 if quick else 3000, "stance3d": 20 if quick else 1000,
+              "torso": 100 if quick else 3000}
     for name in ("dip_platform", "stance3d", "torso"):
         rows = {}
         for n in grid_n:
             for th in sorted({1, threads}):
                 for dec in (False, True):
-                    steps_n = budget[name] if n > 1 else 10 * budget[name]
+                    steps_n = budget[name] if n > 1 else 5 * budget[name]
                     fn, work = _model_case(name, n, th, dec, steps_n)
                     fn()
                     us = 1e6 * _median_time(fn, repeats) / work
@@ -339,10 +339,11 @@ def run_benchmarks(quick: bool = False, json_path: str | None = None,
                     rows[key] = us
                     echo(f"  {name:13s} {key:42s} {us:9.3f}")
         results["models"][name] = rows
-    rt = _stance3d_realtime(repeats)
-    results["stance3d_single_path_10s_times_real_time"] = rt
-    echo(f"stance3d, 1 path, 10 s with manifold_pd at dt = 1 ms: {rt:.1f} x real time")
-    mem = _memory(n_paths, 0.5 if quick else 4.0)
+    span = 2.0 if quick else 10.0
+    rt = _stance3d_realtime(repeats, span)
+    results["stance3d_single_path_times_real_time"] = {"duration_s": span, "factor": rt}
+    echo(f"stance3d, 1 path, {span:g} s with manifold_pd at dt = 1 ms: {rt:.1f} x real time")
+    mem = _memory(n_paths, 0.05 if quick else 4.0)
     results["memory"] = mem
     echo(f"memory, {n_paths} paths x 100 s recorded at 100 Hz: about "
          f"{mem['estimated_peak_MiB_at_100s']:.0f} MiB peak "
