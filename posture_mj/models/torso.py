@@ -55,6 +55,7 @@ import numpy as np
 from .. import units
 from ..coordinates import JointCoordinates
 from ..errors import PostureError
+from ..perturbations import WalkingBase
 from . import register_model
 from .base import ModelDef
 
@@ -197,6 +198,7 @@ DEFINITION = register_model(
         default_dt=1e-3,
         default_controller="onoff_pd",
         fall_angle=np.pi / 2,
-        extra={"choices": CHOICES},
+        # videos of the torso show it walking: the hip trajectory of eqs (11)-(13)
+        extra={"choices": CHOICES, "render": {"perturbation": WalkingBase()}},
     )
 )
