@@ -29,11 +29,24 @@ def test_wheel_contains_models_and_loads_them_outside_the_source_tree(tmp_path):
         rel = init.relative_to(ROOT).as_posix()
         assert rel in names, f"{rel} is not in the wheel (add it to pyproject's packages)"
     assert any(n.startswith("posture_mj_controllers/") for n in names)
-    target = tmp_path / "site"
+    # a fresh, empty venv; the wheel goes in with a non-editable install, its dependencies
+    # (already installed beside the test runner) are reached through a .pth path entry, which
+    # does not run the outer environment's editable-install hooks
+    venv = tmp_path / "venv"
+    made = subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)],
+                          capture_output=True, text=True, timeout=120)
+    assert made.returncode == 0, made.stderr
+    py = venv / "bin" / "python"
+    site = Path(subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()"
+                                "['purelib'])"], capture_output=True, text=True,
+                               check=True).stdout.strip())
     inst = subprocess.run(
-        [sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target),
+        [sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site),
          str(wheel)], capture_output=True, text=True, timeout=300)
     assert inst.returncode == 0, inst.stderr
+    deps = [p for p in sys.path if p.endswith("site-packages")]
+    (site / "outer_dependencies.pth").write_text("\n".join(deps) + "\n")
+    target = site
     code = (
         "import posture_mj as pm, posture_mj_controllers as pc, pathlib;"
         "assert str(pathlib.Path(pm.__file__).resolve()).startswith(%r), pm.__file__;"
@@ -46,8 +59,8 @@ def test_wheel_contains_models_and_loads_them_outside_the_source_tree(tmp_path):
     ) % ((str(target.resolve()),) * 3)
     run_dir = tmp_path / "elsewhere"
     run_dir.mkdir()
-    env = {"PYTHONPATH": str(target), "PATH": "/usr/bin:/bin", "HOME": str(tmp_path)}
-    proc = subprocess.run([sys.executable, "-c", code], cwd=run_dir, env=env,
+    env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp_path)}
+    proc = subprocess.run([str(py), "-c", code], cwd=run_dir, env=env,
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert "dip_platform" in proc.stdout and "state_feedback" in proc.stdout
