@@ -146,6 +146,7 @@ def simulate(
     controller_params: dict[str, Any] | None = None,
     progress: bool | None = None,
     replicas: int | None = None,
+    fall_angle: float | None = None,
 ) -> Trajectory:
     """Simulate ``n_paths`` closed-loop paths of ``model`` at once.
 
@@ -181,6 +182,10 @@ def simulate(
         Parameters for a controller given by name.
     progress
         Show a progress bar (None: only on a terminal).
+    fall_angle
+        Stop a path when one of its paper angles exceeds this (rad), e.g. ``model.fall_angle``
+        (the papers' pi/2); None: only diverged paths are stopped.  Stopped paths are recorded
+        in ``Trajectory.end_time`` / ``end_reason``; the others continue unaffected.
     replicas
         Paths per simulation (copies of the model as separate trees of one ``MjModel``,
         :mod:`posture_mj.layout`); None chooses (1 for models with equality constraints).
@@ -213,6 +218,8 @@ def simulate(
             f"({1.0 / sample_rate:g} s)"
         )
     ctrl_every = zero_order_hold_steps(control_rate, dt)
+    if fall_angle is not None:
+        fall_angle = check_positive("fall_angle", fall_angle)
     if n_threads is None:
         n_threads = os.cpu_count() or 1
     if isinstance(n_threads, bool) or not isinstance(n_threads, (int, np.integer)) or n_threads < 1:
@@ -294,21 +301,40 @@ def simulate(
     dead[n:] = True  # padding replicas carry no path
     stepping: np.ndarray | None = None if n_rows == n else np.arange(nsim)
 
+    coords = model.coordinates
+    reasons = [COMPLETED] * n
+    end_time = np.full(n, n_steps * dt)  # when each path was seen to fall or diverge
+    angle_cols = [coords.state_names.index(c) for c in coords.coordinate_names]
+
     def watch(step: int) -> None:
-        """Stop paths whose state is non-finite or huge (MuJoCo's automatic reset is off):
-        their replica is parked at home with zero controls, their records end here."""
+        """Stop paths whose state is non-finite or huge (MuJoCo's automatic reset is off) or,
+        with ``fall_angle``, whose paper angles passed it: their replica is parked at home with
+        zero controls; records end at the failing sample (a fall's sample is kept)."""
         nonlocal stepping
         rows_q, rows_v = qpos[:n], qvel[:n]
         bad = ~(np.isfinite(rows_q).all(1) & np.isfinite(rows_v).all(1)
                 & (np.abs(rows_q) < HUGE).all(1) & (np.abs(rows_v) < HUGE).all(1)) & ~dead[:n]
-        if not bad.any():
+        fell = np.zeros(n, bool)
+        if fall_angle is not None:
+            with np.errstate(invalid="ignore"):
+                angles = np.abs(coords.paper_state(rows_q, rows_v)[:, angle_cols])
+                fell = (angles > fall_angle).any(1) & ~bad & ~dead[:n]
+        if not (bad.any() or fell.any()):
             return
-        for i in np.nonzero(bad)[0]:
-            end_step[i] = step
+        for i in np.nonzero(bad | fell)[0]:
+            end_step[i] = min(step + 1 if fell[i] else step, n_steps)
+            end_time[i] = step * dt
+            if fell[i]:
+                worst = int(np.argmax(angles[i]))
+                reasons[i] = (f"fell: |{coords.coordinate_names[worst]}| > "
+                              f"{fall_angle:.4g} rad at t = {step * dt:.6g} s")
+            else:
+                reasons[i] = UNSTABLE
             q3[i // replicas, i % replicas] = home_q[0]
             v3[i // replicas, i % replicas] = home_v[0]
-        dead[:n] |= bad
+        dead[:n] |= bad | fell
         held[dead] = 0.0
+        add[:, dead] = 0.0  # parked replicas get no noise or base motion
         refresh()
         live = ~dead.reshape(nsim, replicas).all(1)
         stepping = None if live.all() else np.nonzero(live)[0]
@@ -332,6 +358,9 @@ def simulate(
             if sample or step % ctrl_every == 0:
                 refresh()
             if sample:
+                s = step // sample_every
+                rec_qpos[:, s] = qpos[:n]
+                rec_qvel[:, s] = qvel[:n]
                 watch(step)
             if step % ctrl_every == 0:
                 state.t = step * dt
@@ -342,9 +371,6 @@ def simulate(
                     held[dead] = 0.0
             np.add(add4[j], held3, out=c3)
             if sample:
-                s = step // sample_every
-                rec_qpos[:, s] = qpos[:n]
-                rec_qvel[:, s] = qvel[:n]
                 np.add(held[:n], add[j, :n], out=rec_ctrl[:, s])
                 rec_acc[:, s] = acc[j]
             if stepping is None:
@@ -355,11 +381,13 @@ def simulate(
     bar.close()
     refresh()
     watch(n_steps)
-    ended = end_step < n_steps
+    ended = np.array([r != COMPLETED for r in reasons])
     for i in np.nonzero(ended)[0]:  # records from the failing step on are not physics
         first = -(-end_step[i] // sample_every)
         for rec in (rec_qpos, rec_qvel, rec_ctrl, rec_acc):
             rec[i, first:] = np.nan
+        if reasons[i] != UNSTABLE and first:  # a fall: its sample's control was not applied
+            rec_ctrl[i, first - 1] = np.nan
 
     coords = model.coordinates
     qp, qv, cu = rec_qpos, rec_qvel, rec_ctrl
@@ -388,8 +416,8 @@ def simulate(
         forces=coords.forces_from_ctrl(cu),
         final_qpos=np.where(ended[:, None], np.nan, qpos[:n]),
         final_qvel=np.where(ended[:, None], np.nan, qvel[:n]),
-        end_time=end_step * dt,
-        end_reason=tuple(UNSTABLE if e else COMPLETED for e in ended),
+        end_time=end_time,
+        end_reason=tuple(reasons),
         joint_names=model.joint_names,
         actuator_names=model.actuator_names,
         state_names=coords.state_names,

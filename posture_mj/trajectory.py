@@ -48,9 +48,11 @@ class Trajectory:
     forces : (n_paths, n_samples, n_force) paper generalised forces (e.g. ``T1, T2``; N m)
     final_qpos, final_qvel : (n_paths, nq / nv) state at the end of the run (NaN for a path that
         ended early)
-    end_time : (n_paths,) s, when each path ended (the duration for a completed path)
-    end_reason : per path, ``"completed"`` or why it ended; the records of an ended path are
-        NaN from its end on
+    end_time : (n_paths,) s, the sample time at which a path was seen to diverge or (with
+        ``simulate(fall_angle=...)``) to have fallen; the duration for a completed path
+    end_reason : per path, ``"completed"``, ``"unstable: ..."`` or ``"fell: |angle| > ..."``;
+        an ended path's records are NaN after its end (a diverged path's from the end sample
+        on; a fallen path keeps the sample that showed the fall, without its control)
     joint_names, actuator_names, state_names, force_names, base_names : names of the columns
     metadata : dict
         Model parameters, controller, perturbation, seed, dt, rates, versions.

@@ -214,3 +214,25 @@ def test_benchmark_quick_mode_runs_and_reports_every_case(tmp_path):
         assert len(res["models"][name]) == 2 * 2 * len({1, res["threads"]})
     assert res["memory"]["estimated_peak_MiB_at_100s"] >= res["memory"]["peak_rss_MiB"][0]
     assert res["memory"]["estimated_trajectory_MiB_at_100s"] > 0
+
+
+def test_fall_angle_stops_fallen_paths_and_keeps_the_others(dip):
+    """With fall_angle the paper's criterion |theta| > pi/2 ends a path; the sample at which it
+    was seen is kept, later ones are NaN; paths that stay up are untouched."""
+    x0 = np.zeros((3, 4))
+    x0[1] = [0.6, 0.0, 0.6, 0.0]  # too far out for the feedback: falls
+    kw = dict(duration=2.0, n_paths=3, seed=2, progress=False, initial_state=x0,
+              controller="passive")
+    stopped = pm.simulate(dip, **kw, fall_angle=np.pi / 2)
+    free = pm.simulate(dip, **kw)
+    assert stopped.end_reason[1].startswith("fell: |theta")
+    k = int(round(stopped.end_time[1] * 100))  # the sample at which the fall was seen
+    assert np.abs(stopped.state[1, k, [0, 2]]).max() > np.pi / 2
+    assert np.abs(stopped.state[1, k - 1, [0, 2]]).max() <= np.pi / 2
+    assert np.isnan(stopped.qpos[1, k + 1:]).all() and np.isnan(stopped.ctrl[1, k]).all()
+    np.testing.assert_array_equal(stopped.qpos[1, :k + 1], free.qpos[1, :k + 1])
+    assert stopped.end_reason[0] == "completed" and stopped.end_reason[2] == "completed"
+    np.testing.assert_array_equal(stopped.qpos[[0, 2]], free.qpos[[0, 2]])
+    assert all(r == "completed" for r in free.end_reason)
+    with pytest.raises(pm.PostureError, match="fall_angle"):
+        pm.simulate(dip, **kw, fall_angle=-1.0)
