@@ -39,6 +39,8 @@ def _cmd_models(args: argparse.Namespace) -> int:
         if args.verbose:
             for k, v in d.defaults.items():
                 print(f"    {k} = {v:g}")
+            for k, allowed in d.extra.get("choices", {}).items():
+                print(f"    {k} = {allowed[0]!r}  (one of: {', '.join(map(repr, allowed))})")
     return 0
 
 
@@ -90,6 +92,7 @@ def run_simulation(args: argparse.Namespace, out: Path) -> dict[str, Any]:
         sample_rate=args.sample_rate,
         control_rate=args.control_rate,
         n_threads=args.threads,
+        fall_angle=args.fall_angle,
         controller_params=cparams or None,
         progress=False if args.quiet else None,
     )
@@ -137,7 +140,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     sim = argparse.Namespace(
         model="dip_platform", controller=None, duration=20.0, dt=None, n_paths=8, seed=1,
         sigma_w=0.4, sigma_v=None, perturbation=None, sample_rate=100.0, control_rate=None,
-        threads=None, model_param=None, controller_param=None, quiet=args.quiet)
+        threads=None, model_param=None, controller_param=None, quiet=args.quiet,
+        fall_angle=None)
     sim_out = out / "dip_platform"
     summary = run_simulation(sim, sim_out)
     th = summary["columns"]
@@ -287,6 +291,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="base signal, e.g. 'sine:amplitude=1,frequency=0.5' or "
                         "'step:amplitude=1,time=2'; '+' adds signals")
     p.add_argument("--sample-rate", type=float, default=100.0, help="recording rate, Hz (100)")
+    p.add_argument("--fall-angle", type=float, default=None,
+                   help="stop a path when a paper angle exceeds this, rad (e.g. 1.5708); "
+                        "default: only diverged paths stop")
     p.add_argument("--control-rate", type=float, default=None,
                    help="controller rate, Hz (physics rate)")
     p.add_argument("--threads", type=int, default=None, help="threads (all CPUs)")
