@@ -237,16 +237,17 @@ class ManifoldPD(Controller):
             if len(self._base_act) and state.base_acc is not None:
                 d.ctrl[self._base_act] = state.base_acc[i] * self._base_scale
             mujoco.mj_fwdPosition(m, d)
-            mujoco.mj_fwdVelocity(m, d)
             mujoco.mj_jacSubtreeCom(m, d, self._com, 0)
             ti = (self._gscale @ self._com)[h]
             ti[f] += fb[i]
-            for _ in range(self.iterations):
-                d.qfrc_applied[h] = ti
-                mujoco.mj_fwdActuation(m, d)
-                mujoco.mj_fwdAcceleration(m, d)
-                mujoco.mj_fwdConstraint(m, d)
+            d.qfrc_applied[h] = ti
+            # velocity, actuation, acceleration and constraint stages for this torque
+            mujoco.mj_forwardSkip(m, d, int(mujoco.mjtStage.mjSTAGE_POS), 1)
+            for it in range(self.iterations):
                 ti = ti + d.qfrc_constraint[h]
+                if it + 1 < self.iterations:  # again with the corrected torque
+                    d.qfrc_applied[h] = ti
+                    mujoco.mj_forwardSkip(m, d, int(mujoco.mjtStage.mjSTAGE_VEL), 1)
             tau[i] = ti
         return tau
 
