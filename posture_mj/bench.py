@@ -251,11 +251,13 @@ def _memory(n_paths: int, duration: float) -> dict[str, float]:
     twice that, extrapolated linearly to 100 s (the records grow with the samples)."""
     p1, r1 = _peak_rss(n_paths, duration)
     p2, r2 = _peak_rss(n_paths, 2 * duration)
-    slope = (p2 - p1) / duration
+    per_second = (r2 - r1) / duration  # the records grow linearly with the samples
+    trajectory_100 = r1 + per_second * (100.0 - duration)
+    # the peak is the fixed part (interpreter, model, batch, noise blocks) plus the records
     return {"paths": n_paths, "measured_durations_s": [duration, 2 * duration],
             "peak_rss_MiB": [p1, p2], "trajectory_MiB": [r1, r2],
-            "estimated_peak_MiB_at_100s": p1 + slope * (100.0 - duration),
-            "estimated_trajectory_MiB_at_100s": r1 * 100.0 / duration}
+            "estimated_peak_MiB_at_100s": max(p1 - r1, p2 - r2) + trajectory_100,
+            "estimated_trajectory_MiB_at_100s": trajectory_100}
 
 
 def run_benchmarks(quick: bool = False, json_path: str | None = None,
