@@ -362,6 +362,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", default=None, help="write the results to this JSON file")
     p.add_argument("--threads", type=int, default=None, help="threads for the engine (all CPUs)")
     p.set_defaults(func=_cmd_bench)
+
+    from .identification.cli import add_parser as add_identify_parser
+
+    add_identify_parser(sub)  # posture-mj identify direct|indirect TRAJECTORY.npz
     return parser
 
 

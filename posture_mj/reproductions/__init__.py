@@ -22,6 +22,7 @@ Runner = Callable[[Path, bool], dict[str, Any]]
 MODULES: dict[str, str] = {
     "chow": "posture_mj.reproductions.chow",
     "hou": "posture_mj.reproductions.hou",
+    "askarian": "posture_mj.reproductions.askarian",
 }
 _RUNNERS: dict[str, Runner] = {}
 

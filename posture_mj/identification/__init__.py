@@ -1,0 +1,45 @@
+"""Identification of balance feedback gains (Askarian & van den Bogert, Secs. 3-5).
+
+* :mod:`.direct`: direct approach, per-path least squares ``K_hat = -T X^+`` (Sec. 3);
+* :mod:`.indirect`: indirect approach, cost (6) with the four stop criteria, minimised with
+  scipy.optimize on batched finite-difference rollouts (Sec. 4);
+* :mod:`.sweep`: resumable (perturbation level x path) grids on any
+  ``concurrent.futures.Executor`` (local process pool, Dask, ...).
+
+Names load on first use (PEP 562), so ``import posture_mj.identification`` is cheap.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_NAMES = {
+    "direct_gains": "direct",
+    "direct_gains_arrays": "direct",
+    "DirectResult": "direct",
+    "RANK_TOL": "direct",
+    "CostFunction": "indirect",
+    "CostOptions": "indirect",
+    "CostValue": "indirect",
+    "IndirectProblem": "indirect",
+    "IndirectResult": "indirect",
+    "indirect_gains": "indirect",
+    "perturbed_gains": "indirect",
+    "reconstruction_rms": "indirect",
+    "SweepError": "sweep",
+    "SweepResult": "sweep",
+    "SweepSpec": "sweep",
+    "Task": "sweep",
+    "default_executor": "sweep",
+    "run_sweep": "sweep",
+    "run_tasks": "sweep",
+}
+
+__all__ = sorted(_NAMES)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _NAMES:
+        return getattr(importlib.import_module(f"{__name__}.{_NAMES[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
