@@ -141,6 +141,9 @@ class Trajectory:
         try:
             with os.fdopen(fd, "wb") as fh:
                 np.savez(fh, **arrays)
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file normal modes
             os.replace(tmp, path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
