@@ -92,7 +92,7 @@ def run_simulation(args: argparse.Namespace, out: Path) -> dict[str, Any]:
         sample_rate=args.sample_rate,
         control_rate=args.control_rate,
         n_threads=args.threads,
-        fall_angle=args.fall_angle,
+        fall_angle=True if args.fall_angle is None else args.fall_angle,
         controller_params=cparams or None,
         progress=False if args.quiet else None,
     )
@@ -292,8 +292,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "'step:amplitude=1,time=2'; '+' adds signals")
     p.add_argument("--sample-rate", type=float, default=100.0, help="recording rate, Hz (100)")
     p.add_argument("--fall-angle", type=float, default=None,
-                   help="stop a path when a paper angle exceeds this, rad (e.g. 1.5708); "
-                        "default: only diverged paths stop")
+                   help="stop a path when a paper angle exceeds this, rad "
+                        "(default: the model's criterion, pi/2)")
     p.add_argument("--control-rate", type=float, default=None,
                    help="controller rate, Hz (physics rate)")
     p.add_argument("--threads", type=int, default=None, help="threads (all CPUs)")

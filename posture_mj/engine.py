@@ -26,7 +26,7 @@ import copy
 import math
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import mujoco
@@ -146,7 +146,8 @@ def simulate(
     controller_params: dict[str, Any] | None = None,
     progress: bool | None = None,
     replicas: int | None = None,
-    fall_angle: float | None = None,
+    fall_angle: float | bool | None = True,
+    stop: Callable[[float, SimState], np.ndarray] | None = None,
 ) -> Trajectory:
     """Simulate ``n_paths`` closed-loop paths of ``model`` at once.
 
@@ -183,9 +184,13 @@ def simulate(
     progress
         Show a progress bar (None: only on a terminal).
     fall_angle
-        Stop a path when one of its paper angles exceeds this (rad), e.g. ``model.fall_angle``
-        (the papers' pi/2); None: only diverged paths are stopped.  Stopped paths are recorded
-        in ``Trajectory.end_time`` / ``end_reason``; the others continue unaffected.
+        Stop a path when one of its paper angles exceeds this (rad); True (default): the
+        model's criterion (``model.fall_angle``, the papers' pi/2); False or None: only
+        diverged paths are stopped.  Stopped paths are recorded in ``Trajectory.end_time`` /
+        ``end_reason``; the others continue unaffected.  Checked at every sample.
+    stop
+        Optional user criterion ``stop(t, state) -> (n_paths,) bool``, checked at every sample
+        on the live paths; paths it marks stop with the reason ``"stopped by criterion"``.
     replicas
         Paths per simulation (copies of the model as separate trees of one ``MjModel``,
         :mod:`posture_mj.layout`); None chooses (1 for models with equality constraints).
@@ -218,8 +223,14 @@ def simulate(
             f"({1.0 / sample_rate:g} s)"
         )
     ctrl_every = zero_order_hold_steps(control_rate, dt)
-    if fall_angle is not None:
+    if fall_angle is True:
+        fall_angle = float(model.fall_angle)
+    elif fall_angle is False or fall_angle is None:
+        fall_angle = None
+    else:
         fall_angle = check_positive("fall_angle", fall_angle)
+    if stop is not None and not callable(stop):
+        raise PostureError(f"stop must be a callable stop(t, state) -> bool array, got {stop!r}")
     if n_threads is None:
         n_threads = os.cpu_count() or 1
     if isinstance(n_threads, bool) or not isinstance(n_threads, (int, np.integer)) or n_threads < 1:
@@ -315,16 +326,26 @@ def simulate(
         bad = ~(np.isfinite(rows_q).all(1) & np.isfinite(rows_v).all(1)
                 & (np.abs(rows_q) < HUGE).all(1) & (np.abs(rows_v) < HUGE).all(1)) & ~dead[:n]
         fell = np.zeros(n, bool)
+        by_user = np.zeros(n, bool)
+        if stop is not None:
+            state.t = step * dt
+            mask = np.asarray(stop(state.t, state), dtype=bool).reshape(-1)
+            if mask.shape != (n,):
+                raise PostureError(f"stop criterion must return {n} booleans, got {mask.shape}")
+            by_user = mask & ~bad & ~dead[:n]
         if fall_angle is not None:
             with np.errstate(invalid="ignore"):
                 angles = np.abs(coords.paper_state(rows_q, rows_v)[:, angle_cols])
                 fell = (angles > fall_angle).any(1) & ~bad & ~dead[:n]
+        fell |= by_user
         if not (bad.any() or fell.any()):
             return
         for i in np.nonzero(bad | fell)[0]:
             end_step[i] = min(step + 1 if fell[i] else step, n_steps)
             end_time[i] = step * dt
-            if fell[i]:
+            if by_user[i]:
+                reasons[i] = f"stopped by criterion at t = {step * dt:.6g} s"
+            elif fell[i]:
                 worst = int(np.argmax(angles[i]))
                 reasons[i] = (f"fell: |{coords.coordinate_names[worst]}| > "
                               f"{fall_angle:.4g} rad at t = {step * dt:.6g} s")

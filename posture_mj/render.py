@@ -1112,6 +1112,7 @@ def render_simulation(model: PostureModel | str, controller: Any = None, *, dura
     check_size(width, height, even=False)
     check_positive("fps", fps)
     check_quality(quality)
+    simulate_kwargs.setdefault("fall_angle", False)  # a video shows the fall
     traj = simulate(model, controller, duration=duration, **simulate_kwargs)
     return render_trajectory(traj, path, model=model, width=width, height=height, fps=fps,
                              camera=camera, overlays=overlays, quality=quality), traj

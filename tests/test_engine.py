@@ -49,7 +49,8 @@ def test_white_noise_has_the_papers_intensity(dip):
     """W = N(0, sigma)/sqrt(dt) per step: the platform velocity is Brownian, Var v(t) = s^2 t."""
     sigma, duration = 0.4, 1.0
     traj = pm.simulate(dip, "passive", duration=duration, n_paths=400, seed=1,
-                       perturbation=pert.WhiteNoise(sigma), sample_rate=10, progress=False)
+                       perturbation=pert.WhiteNoise(sigma), sample_rate=10, progress=False,
+                       fall_angle=False)  # the passive body falls; the platform is measured
     v = traj.final_qvel[:, 0]
     var = np.var(v)
     # chi-square spread for 400 samples: about 7% (1 sd)
@@ -188,7 +189,7 @@ def test_a_diverging_path_stops_and_the_others_continue(dip):
     x0 = np.zeros((6, 4))
     x0[2] = [1e6, 1e8, 0.0, 0.0]  # path 2 starts absurdly far: it diverges at once
     kw = dict(duration=0.2, n_paths=6, seed=1, progress=False, initial_state=x0,
-              controller_params={"noise_std": 0.0})
+              controller_params={"noise_std": 0.0}, fall_angle=False)
     packed = pm.simulate(dip, **kw, replicas=3)
     alone = pm.simulate(dip, **kw, replicas=1)
     assert packed.end_reason[2].startswith("unstable") and packed.end_time[2] < 0.2
@@ -224,7 +225,9 @@ def test_fall_angle_stops_fallen_paths_and_keeps_the_others(dip):
     kw = dict(duration=2.0, n_paths=3, seed=2, progress=False, initial_state=x0,
               controller="passive")
     stopped = pm.simulate(dip, **kw, fall_angle=np.pi / 2)
-    free = pm.simulate(dip, **kw)
+    free = pm.simulate(dip, **kw, fall_angle=False)
+    default = pm.simulate(dip, **kw)  # the model's criterion (pi/2) is the default
+    assert default.end_reason == stopped.end_reason
     assert stopped.end_reason[1].startswith("fell: |theta")
     k = int(round(stopped.end_time[1] * 100))  # the sample at which the fall was seen
     assert np.abs(stopped.state[1, k, [0, 2]]).max() > np.pi / 2
@@ -236,3 +239,26 @@ def test_fall_angle_stops_fallen_paths_and_keeps_the_others(dip):
     assert all(r == "completed" for r in free.end_reason)
     with pytest.raises(pm.PostureError, match="fall_angle"):
         pm.simulate(dip, **kw, fall_angle=-1.0)
+
+
+def test_user_stop_criterion(dip):
+    """stop(t, state) marks paths to stop at a sample; the rest run on unchanged."""
+    def platform_too_far(t, state):
+        return np.abs(state.qpos[:, 0]) > 0.02  # the platform (slide joint) beyond 2 cm
+
+    kw = dict(duration=1.0, n_paths=4, seed=4, progress=False, perturbation=WHITE)
+    free = pm.simulate(dip, **kw)
+    cut = pm.simulate(dip, **kw, stop=platform_too_far)
+    far = np.abs(free.qpos[:, :, 0]) > 0.02
+    for i in range(4):
+        if far[i].any():
+            k = int(np.argmax(far[i]))
+            assert cut.end_reason[i].startswith("stopped by criterion")
+            assert cut.end_time[i] == pytest.approx(free.time[k])
+            np.testing.assert_array_equal(cut.qpos[i, :k + 1], free.qpos[i, :k + 1])
+        else:
+            assert cut.end_reason[i] == "completed"
+            np.testing.assert_array_equal(cut.qpos[i], free.qpos[i])
+    assert far.any(axis=1).sum() >= 1
+    with pytest.raises(pm.PostureError, match="booleans"):
+        pm.simulate(dip, **kw, stop=lambda t, s: np.zeros(3, bool))

@@ -267,7 +267,8 @@ def direct_chunk(spec: dict[str, Any], level: int, first: int, stop: int) -> dic
                     paths=range(first, stop), seed=spec["seed"],
                     perturbation=WhiteNoise(sigma) if sigma > 0 else None,
                     sample_rate=spec["sample_rate"], controller_params=params,
-                    n_threads=spec.get("n_threads", 1), progress=False)
+                    n_threads=spec.get("n_threads", 1), progress=False,
+                    fall_angle=False)  # the estimator sees every sample, as in the paper
     est = direct_gains(traj)
     x = traj.state
     with np.errstate(invalid="ignore"):

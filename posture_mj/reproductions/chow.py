@@ -96,7 +96,7 @@ def _run(model, base: WalkingBase, duration: float, dt: float, ks=KS):
     x0 = X0 if model.coordinates.n == 2 else np.r_[X0[:2], 0.0, X0[2:], 0.0]  # phi(0) = 0
     return simulate(model, "onoff_pd", duration=duration, dt=dt, n_paths=len(ks),
                     perturbation=base, initial_state=x0, sample_rate=SAMPLE_RATE,
-                    controller_params=params, progress=False)
+                    controller_params=params, progress=False, fall_angle=False)
 
 
 def _analyse(traj, model, k: float, path: int) -> dict[str, Any]:
@@ -166,7 +166,7 @@ def _gamma_sweep(duration: float, quick: bool) -> dict[str, Any]:
     x0 = np.r_[np.tile(X0, (g_psi.size, 1)), np.tile([0.3, 0.0, 0.0, 0.0], (g_th.size, 1))]
     traj = simulate(model, "onoff_pd", duration=duration, dt=DT, n_paths=gammas.size,
                     perturbation=WalkingBase(lateral=False), initial_state=x0,
-                    sample_rate=SAMPLE_RATE, progress=False,
+                    sample_rate=SAMPLE_RATE, progress=False, fall_angle=False,
                     controller_params={"omega1": OMEGA1, "omega2": OMEGA2, "k": 2.0,
                                        "g0": CHOW_G0, "gamma": gammas})
     t = traj.time
