@@ -124,3 +124,36 @@ def test_assembled_inertia_is_physical(mass, offset, seed):
 def test_bad_dip_parameters_are_refused(name, value):
     with pytest.raises(pm.PostureError):
         pm.load_model("dip_platform", **{name: value})
+
+
+@SETTINGS
+@given(st.integers(1, 3), st.integers(1, 5), st.integers(0, 2**31))
+def test_direct_approach_recovers_any_gain_matrix_from_exact_data(nf, ns, seed):
+    """K_hat = -T X^+ is exact on noise-free full-rank data, with the right shape."""
+    from posture_mj.identification.direct import direct_gains_arrays
+
+    rng = np.random.default_rng(seed)
+    k = rng.normal(0, 100, (nf, ns))
+    x = rng.normal(size=(ns + 20, ns))
+    k_hat = direct_gains_arrays(x, -x @ k.T)
+    assert k_hat.shape == (nf, ns)
+    np.testing.assert_allclose(k_hat, k, rtol=1e-8, atol=1e-8)
+
+
+@SETTINGS
+@given(st.integers(2, 5), st.integers(0, 2**31), st.booleans())
+def test_direct_approach_refuses_rank_deficient_data(ns, seed, zero_column):
+    """A zero column or a linear dependence between state columns is an error, not garbage."""
+    from posture_mj.identification.direct import direct_gains_arrays
+
+    rng = np.random.default_rng(seed)
+    x = rng.normal(size=(50, ns))
+    if zero_column:
+        x[:, int(rng.integers(ns))] = 0.0
+    else:
+        c = rng.normal(size=ns - 1)
+        x[:, -1] = x[:, :-1] @ c
+    with pytest.raises(pm.PostureError, match="rank-deficient"):
+        direct_gains_arrays(x, rng.normal(size=(50, 2)))
+    with pytest.raises(pm.PostureError, match="finite"):
+        direct_gains_arrays(np.full((50, ns), np.nan), rng.normal(size=(50, 2)))
