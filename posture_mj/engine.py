@@ -66,6 +66,14 @@ def versions() -> dict[str, str]:
     }
 
 
+def _columns(ids: np.ndarray) -> slice | np.ndarray:
+    """``ids`` as a slice when they are consecutive, else as they are."""
+    ids = np.asarray(ids, dtype=int)
+    if len(ids) and np.array_equal(ids, np.arange(ids[0], ids[0] + len(ids))):
+        return slice(int(ids[0]), int(ids[0]) + len(ids))
+    return ids
+
+
 def _resolve_controller(
     model: PostureModel, controller: Controller | str | None, params: dict[str, Any] | None
 ) -> Controller:
@@ -281,6 +289,8 @@ def simulate(
             np.copyto(qvel.reshape(v3.shape), v3)
 
     joint_act = model.joint_actuators
+    # column selections as slices where they are contiguous (views instead of fancy copies)
+    base_cols, joint_cols = _columns(base.actuator_ids), _columns(joint_act)
     ctrl_obj.reset(n)
     noise_b = ctrl_obj.noise_matrix(dt)
     if noise_b is not None:
@@ -367,10 +377,10 @@ def simulate(
         if perturbation is not None:
             acc[:nb] = perturbation.acceleration(t_block, dt, base.names, platform_streams,
                                                  path_ids)
-            add[:nb, :n, base.actuator_ids] = base.controls(acc[:nb])
+            add[:nb, :n, base_cols] = base.controls(acc[:nb])
         if noise_b is not None:
             xi = ctrl_streams.standard_normal(nb, noise_b.shape[1])
-            add[:nb, :n, joint_act] += apply_matrix(xi, noise_b)
+            add[:nb, :n, joint_cols] += apply_matrix(xi, noise_b)
         if dead.any():
             add[:nb, dead] = 0.0
         for j in range(nb):
@@ -387,7 +397,7 @@ def simulate(
                 state.t = step * dt
                 state.base_acc = acc[j]
                 u = ctrl_obj(state.t, state)
-                held[:n, joint_act] = u
+                held[:n, joint_cols] = u
                 if dead.any():
                     held[dead] = 0.0
             np.add(add4[j], held3, out=c3)

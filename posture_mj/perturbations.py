@@ -165,10 +165,11 @@ class WhiteNoise(Perturbation):
     def acceleration(self, t, dt, base_names, streams, paths):
         axes = _resolve_axes(self.axes, base_names)
         xi = streams.standard_normal(len(t), len(base_names))
-        out = np.zeros_like(xi)
         sigma = np.broadcast_to(np.asarray(self.sigma, dtype=float), axes.shape)
-        out[:, :, axes] = xi[:, :, axes] * (sigma / np.sqrt(dt))
-        return out
+        scale = np.zeros(len(base_names))
+        scale[axes] = sigma / np.sqrt(dt)
+        xi *= scale  # in place: the same products, without copies of the block
+        return xi
 
     def describe(self):
         return {"type": "white_noise", "sigma": np.asarray(self.sigma).tolist(), "axes": _ax(self)}
