@@ -57,20 +57,27 @@ parameter                  meaning                                              
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import mujoco
+import mujoco.batch
 import numpy as np
 
 from posture_mj import streams
 from posture_mj.controllers import Controller, SimState, register
 from posture_mj.dynamics import DynamicsProbe
 from posture_mj.errors import PostureError
+from posture_mj.linalg import columns
 
 #: Free coordinates and closing constraint of the models this law is defined for.
 MODEL_DEFAULTS: dict[str, dict[str, Any]] = {
     "stance3d": {"free_joints": ("alpha_l", "beta_bar_l"), "equality": "pelvis_closure"},
 }
+
+#: Batches of at most this many paths are evaluated in a loop over one ``MjData``; larger ones
+#: on a private ``mujoco.batch.Batch`` (same bits, see :meth:`ManifoldPD.solver_torques`).
+SERIAL_PATHS = 1
 
 #: Random stream of the disturbance phases (beside the engine's platform/controller streams).
 DISTURBANCE_STREAM = 10
@@ -156,9 +163,12 @@ class ManifoldPD(Controller):
             raise PostureError(f"iterations must be an integer >= 1, got {iterations!r}")
         self.method = method
         self.iterations = iterations
-        self._data = mujoco.MjData(m)
-        self._com = np.zeros((3, m.nv))
-        self._gscale = -float(m.body_subtreemass[0]) * np.array(m.opt.gravity)
+        self._n_h = len(hinge)
+        self._h_cols = columns(self._h)
+        self._hf_cols = columns(self._free_dofs)
+        self._gravcomp_model: mujoco.MjModel | None = None
+        self._serial_data: mujoco.MjData | None = None
+        self._pool: tuple[Any, dict[str, np.ndarray]] | None = None
         self._base_act = model.base.actuator_ids
         self._base_scale = model.base.scale
 
@@ -218,37 +228,102 @@ class ManifoldPD(Controller):
         tau = (m_basis @ p1ddot)[:, :, 0] + drive
         return {"tau": tau, "F1": basis, "M1": m1, "u1": u1, "p1": p1, "p1dot": p1dot}
 
-    def solver_torques(self, t: float, state: SimState) -> np.ndarray:
-        """The law's joint torques by the constraint-solver method (see the module docstring)."""
-        m, d = self.model.mjmodel, self._data
-        h, f = self._h, self._f_local
-        n = state.qpos.shape[0]
+    def _feedback(self, t: float, state: SimState) -> np.ndarray:
+        """``-Kp p1 - Kd p1dot (+ w)`` on the free joints, ``(n_paths, n_free)``."""
         fb = -(state.qpos[:, self._free_qpos] @ self.kp.T) - state.qvel[:, self._free_dofs] @ (
             self.kd.T)
         if self.disturbance_amplitude:
             fb = fb + self.disturbance(t, state.paths)
-        tau = np.empty((n, len(h)))
-        d.ctrl[:] = 0.0
-        d.qfrc_applied[:] = 0.0
-        for i in range(n):
-            d.qpos[:] = state.qpos[i]
-            d.qvel[:] = state.qvel[i]
-            d.qacc_warmstart[:] = 0.0  # each path's solve independent of the previous path
-            if len(self._base_act) and state.base_acc is not None:
-                d.ctrl[self._base_act] = state.base_acc[i] * self._base_scale
-            mujoco.mj_fwdPosition(m, d)
-            mujoco.mj_jacSubtreeCom(m, d, self._com, 0)
-            ti = (self._gscale @ self._com)[h]
-            ti[f] += fb[i]
-            d.qfrc_applied[h] = ti
-            # velocity, actuation, acceleration and constraint stages for this torque
-            mujoco.mj_forwardSkip(m, d, int(mujoco.mjtStage.mjSTAGE_POS), 1)
-            for it in range(self.iterations):
-                ti = ti + d.qfrc_constraint[h]
-                if it + 1 < self.iterations:  # again with the corrected torque
-                    d.qfrc_applied[h] = ti
-                    mujoco.mj_forwardSkip(m, d, int(mujoco.mjtStage.mjSTAGE_VEL), 1)
+        return fb
+
+    def solver_torques(self, t: float, state: SimState) -> np.ndarray:
+        """The law's joint torques by the constraint-solver method (see the module docstring).
+
+        MuJoCo evaluates a scratch copy of the model whose bodies carry gravity compensation
+        (``gravcomp = 1``: ``qfrc_gravcomp`` is the ``G`` of eq. 37).  Up to
+        :data:`SERIAL_PATHS` paths go through one ``MjData`` in a loop; more go through a
+        private :class:`mujoco.batch.Batch` on the rollout's threads.  Both run the same MuJoCo
+        functions on the same inputs with the same arithmetic after them, so a path's torque
+        is bit-identical either way (``tests/test_stance3d.py``).
+        """
+        fb = self._feedback(t, state)
+        acc = None
+        if len(self._base_act) and state.base_acc is not None:
+            acc = np.asarray(state.base_acc) * self._base_scale
+        n = fb.shape[0]
+        if n <= SERIAL_PATHS:
+            return self._serial(state, fb, acc)
+        return self._batched(state, fb, acc)
+
+    def _scratch_model(self) -> mujoco.MjModel:
+        if self._gravcomp_model is None:
+            spec = self.model.spec()
+            for body in spec.bodies:
+                if body.name != "world":
+                    body.gravcomp = 1.0
+            gm = spec.compile()
+            src = self.model.mjmodel
+            gm.opt.timestep = src.opt.timestep
+            self._gravcomp_model = gm
+        return self._gravcomp_model
+
+    def _serial(self, state: SimState, fb: np.ndarray, acc: np.ndarray | None) -> np.ndarray:
+        m = self._scratch_model()
+        if self._serial_data is None:
+            self._serial_data = mujoco.MjData(m)
+        d = self._serial_data
+        qpos, qvel, warm, ctrl = d.qpos, d.qvel, d.qacc_warmstart, d.ctrl
+        applied, grav, cons = d.qfrc_applied, d.qfrc_gravcomp, d.qfrc_constraint
+        h, hf, vel = self._h_cols, self._hf_cols, int(mujoco.mjtStage.mjSTAGE_VEL)
+        ctrl[:] = 0.0
+        applied[:] = 0.0
+        tau = np.empty((fb.shape[0], self._n_h))
+        for i in range(fb.shape[0]):
+            qpos[:] = state.qpos[i]
+            qvel[:] = state.qvel[i]
+            warm[:] = 0.0  # each path's solve independent of the previous path
+            if acc is not None:
+                ctrl[self._base_act] = acc[i]
+            applied[hf] = fb[i]
+            mujoco.mj_forward(m, d)
+            ti = grav[h] + applied[h] + cons[h]
+            for _ in range(1, self.iterations):  # again with the corrected torque
+                applied[h] = ti - grav[h]
+                warm[:] = 0.0
+                mujoco.mj_forwardSkip(m, d, vel, 1)
+                ti = ti + cons[h]
             tau[i] = ti
+            applied[h] = 0.0
+        return tau
+
+    def _batched(self, state: SimState, fb: np.ndarray, acc: np.ndarray | None) -> np.ndarray:
+        n = fb.shape[0]
+        threads = getattr(state.batch, "nthread", 0) or (os.cpu_count() or 1)
+        if self._pool is None or self._pool[0].nsim != n:
+            b = mujoco.batch.Batch(self._scratch_model(), nsim=n, nthread=int(min(threads, n)))
+            b.reset()
+            self._pool = (b, {f: b.bind(f) for f in (
+                "qpos", "qvel", "ctrl", "qfrc_applied", "qacc_warmstart", "qfrc_gravcomp",
+                "qfrc_constraint")})
+        b, a = self._pool
+        applied, grav, cons, warm = (a["qfrc_applied"], a["qfrc_gravcomp"],
+                                     a["qfrc_constraint"], a["qacc_warmstart"])
+        h, hf = self._h_cols, self._hf_cols
+        a["qpos"][:] = state.qpos
+        a["qvel"][:] = state.qvel
+        a["ctrl"][:] = 0.0
+        if acc is not None:
+            a["ctrl"][:, self._base_act] = acc
+        applied[:] = 0.0
+        applied[:, hf] = fb
+        warm[:] = 0.0
+        b.forward()
+        tau = grav[:, h] + applied[:, h] + cons[:, h]
+        for _ in range(1, self.iterations):
+            applied[:, h] = tau - grav[:, h]
+            warm[:] = 0.0
+            b.forward()
+            tau = tau + cons[:, h]
         return tau
 
     def __call__(self, t: float, state: SimState) -> np.ndarray:

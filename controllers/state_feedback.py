@@ -27,7 +27,7 @@ import numpy as np
 
 from posture_mj.controllers import Controller, SimState, register
 from posture_mj.errors import PostureError
-from posture_mj.linalg import apply_matrix
+from posture_mj.linalg import combine_columns
 
 #: Gains of eq. (C-1), rows T1, T2; columns theta1, theta1dot, theta2, theta2dot.
 #: Note: Table 2 of the paper lists K24 = 35 as "True Value"; (C-1) and Table 3 give 26.
@@ -99,8 +99,9 @@ class StateFeedback(Controller):
         self._dof_ids = coords.dof_ids
 
     def __call__(self, t: float, state: SimState) -> np.ndarray:
-        z = np.concatenate((state.qpos[:, self._qpos_ids], state.qvel[:, self._dof_ids]), axis=1)
-        u = apply_matrix(z, self._gain_z)
+        q, v = state.qpos, state.qvel
+        z = [q[:, i] for i in self._qpos_ids] + [v[:, i] for i in self._dof_ids]
+        u = combine_columns(self._gain_z, z).T  # (n_paths, n) view of a (n, n_paths) array
         if self._offset.any():
             u += self._offset
         if self._identity_columns:

@@ -44,9 +44,32 @@ def choose_replicas(model: Any, n_paths: int, n_threads: int) -> int:
     return math.ceil(n_paths / (2 * n_threads))
 
 
+def skip_absent_stages(m: mujoco.MjModel) -> int:
+    """Disable the pipeline stages ``m`` has nothing for; returns the flags added.
+
+    Springs and dampers (no joint stiffness, damping or tendons) and the constraint stage (no
+    equality, limit, friction loss, contact or pair) then cost nothing: about 8% of a DIP
+    step.  A disabled stage with nothing to compute changes no number, so trajectories are
+    bit-identical to the unmodified model (``tests/test_engine.py``); a model with any such
+    element keeps the stage.
+    """
+    d = mujoco.mjtDisableBit
+    flags = 0
+    if m.ntendon == 0 and not m.jnt_stiffness.any():
+        flags |= int(d.mjDSBL_SPRING)
+    if m.ntendon == 0 and not m.dof_damping.any():
+        flags |= int(d.mjDSBL_DAMPER)
+    contacts = m.npair or bool(((m.geom_contype | m.geom_conaffinity) != 0).any())
+    if (m.neq == 0 and m.ntendon == 0 and not m.jnt_limited.any()
+            and not m.dof_frictionloss.any() and not contacts):
+        flags |= int(d.mjDSBL_CONSTRAINT)
+    added = flags & ~int(m.opt.disableflags)
+    m.opt.disableflags |= flags
+    return added
+
+
 def _spec(model: Any, physics_only: bool = False) -> mujoco.MjSpec:
-    spec = mujoco.MjSpec.from_file(str(model.definition.path))
-    model.definition.build(spec, dict(model.params))
+    spec = model.spec()
     if physics_only:  # replicas are never rendered: drop what only the renderer needs
         for kind in ("geoms", "cameras", "lights", "sites", "materials", "textures", "keys"):
             for element in list(getattr(spec, kind)):

@@ -40,3 +40,41 @@ def apply_matrix(x: np.ndarray, a: np.ndarray, out: np.ndarray | None = None) ->
         if first:
             yi[...] = 0.0
     return out
+
+
+def combine_columns(a: np.ndarray, cols: list[np.ndarray]) -> np.ndarray:
+    """``y[i] = sum_k a[i, k] cols[k]`` for all rows ``i`` at once, accumulated in order
+    ``k = 0, 1, ...``; returns ``(rows,) + cols[0].shape``.
+
+    Same numbers as :func:`apply_matrix` up to the sign of zeros, in two ufunc calls per
+    column instead of two per non-zero entry (all rows of a column in one broadcast), with the
+    columns given as views (no stacking).  Columns of ``a`` that are all zero are skipped.
+    """
+    a = np.asarray(a, dtype=float)
+    if a.ndim != 2 or a.shape[1] != len(cols):
+        raise ValueError(f"matrix of shape {a.shape} cannot act on {len(cols)} columns")
+    shape = (a.shape[0],) + np.shape(cols[0])
+    extra = (1,) * (len(shape) - 1)
+    out = np.zeros(shape)
+    tmp = np.empty(shape)
+    first = True
+    for k, col in enumerate(cols):
+        coef = a[:, k]
+        if not coef.any():
+            continue
+        coef = coef.reshape(coef.shape + extra)
+        if first:
+            np.multiply(coef, col, out=out)
+            first = False
+        else:
+            np.multiply(coef, col, out=tmp)
+            out += tmp
+    return out
+
+
+def columns(ids: np.ndarray) -> slice | np.ndarray:
+    """Index array ``ids`` as a slice when consecutive (selects a view, not a copy)."""
+    ids = np.asarray(ids, dtype=int)
+    if len(ids) and np.array_equal(ids, np.arange(ids[0], ids[0] + len(ids))):
+        return slice(int(ids[0]), int(ids[0]) + len(ids))
+    return ids

@@ -57,10 +57,14 @@ class PathStreams:
     def n_paths(self) -> int:
         return len(self._gens)
 
-    def standard_normal(self, n_steps: int, k: int, out: np.ndarray | None = None) -> np.ndarray:
-        """``(n_steps, n_paths, k)`` standard normal numbers, each path from its own stream."""
-        if out is None:
-            out = np.empty((n_steps, self.n_paths, k))
+    def standard_normal(self, n_steps: int, k: int) -> np.ndarray:
+        """``(n_steps, n_paths, k)`` standard normal numbers, each path from its own stream.
+
+        Each path's numbers are drawn straight into its own contiguous block (no temporary,
+        less than half the cost of copying them into a step-major array); the result is a
+        step-major view of that path-major buffer.
+        """
+        buf = np.empty((self.n_paths, n_steps, k))
         for i, gen in enumerate(self._gens):
-            out[:, i, :] = gen.standard_normal((n_steps, k))
-        return out
+            gen.standard_normal((n_steps, k), out=buf[i])
+        return buf.transpose(1, 0, 2)

@@ -289,6 +289,37 @@ def test_solver_and_explicit_methods_give_the_same_torques(stance, geom):
         pm.controllers.make("manifold_pd", stance, method="magic")
 
 
+def test_solver_torques_are_the_same_bits_serial_and_batched(stance, geom):
+    """One MjData loop (small batches) and the private Batch (large) give identical torques,
+    so a path's trajectory does not depend on how many paths run beside it."""
+    from posture_mj_controllers import manifold_pd
+
+    rng = np.random.default_rng(11)
+    n = 5
+    x = np.stack([ref.manifold_state(*rng.uniform(-0.15, 0.15, 2), geom,
+                                     *rng.uniform(-0.3, 0.3, 2)) for _ in range(n)])
+    qpos = np.zeros((n, stance.mjmodel.nq))
+    qvel = np.zeros((n, stance.mjmodel.nv))
+    qpos[:, stance.coordinates.qpos_ids] = x[:, :6]
+    qvel[:, stance.coordinates.dof_ids] = x[:, 6:]
+    acc = rng.normal(0, 1.0, (n, 2))
+    ctrl = pm.controllers.make("manifold_pd", stance, disturbance_amplitude=3.0)
+    state = pm.controllers.SimState(0.3, qpos, qvel, None, np.arange(n), acc)
+    assert n > manifold_pd.SERIAL_PATHS
+    batched = ctrl.solver_torques(0.3, state)
+    for i in range(n):
+        one = pm.controllers.SimState(0.3, qpos[i:i + 1], qvel[i:i + 1], None, np.array([i]),
+                                      acc[i:i + 1])
+        ctrl.reset(1)
+        np.testing.assert_array_equal(ctrl.solver_torques(0.3, one)[0], batched[i])
+    # and whole rollouts: path 1 alone equals path 1 among three
+    x0 = x[:3, :]
+    three = pm.simulate(stance, duration=0.05, n_paths=3, initial_state=x0, progress=False)
+    alone = pm.simulate(stance, duration=0.05, paths=[1], initial_state=x0[1], progress=False)
+    np.testing.assert_array_equal(alone.qpos[0], three.qpos[1])
+    np.testing.assert_array_equal(alone.ctrl[0], three.ctrl[1])
+
+
 def test_initial_states_off_the_manifold_are_refused(stance, geom):
     good = ref.manifold_state(0.05, -0.05, geom, 0.1, 0.2)
     pm.simulate(stance, "passive", duration=0.01, initial_state=good, progress=False)

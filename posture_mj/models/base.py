@@ -119,6 +119,14 @@ class PostureModel:
         self.default_controller = definition.default_controller
         self.fall_angle = definition.fall_angle
 
+    def spec(self) -> mujoco.MjSpec:
+        """A fresh, uncompiled :class:`mujoco.MjSpec` of this model (MJCF built with its
+        parameters): the starting point of every variant (replicas, suite tasks, scratch
+        models of model-based controllers), so all compile to the same subject."""
+        spec = mujoco.MjSpec.from_file(str(self.definition.path))
+        self.definition.build(spec, dict(self.params))
+        return spec
+
     def names(self, kind: mujoco.mjtObj, count: int) -> tuple[str, ...]:
         """Names of all objects of one kind, in id order."""
         return tuple(mujoco.mj_id2name(self.mjmodel, kind, i) or "" for i in range(count))

@@ -176,9 +176,7 @@ def build_spec(spec: DomainSpec, model_params: Mapping[str, float] | None = None
     integrator, and the subject's parameters and derived quantities as JSON texts.
     """
     subject = _subject(spec, model_params)  # validates the parameters
-    definition = model_definition(spec.model)
-    mjspec = mujoco.MjSpec.from_file(str(definition.path))
-    definition.build(mjspec, dict(subject.params))
+    mjspec = subject.spec()
     mjspec.modelname = spec.name
     mjspec.option.timestep = check_positive("physics_timestep", spec.physics_timestep)
     try:
