@@ -142,7 +142,10 @@ def machine_info() -> dict[str, Any]:
     }
 
 
-def _numba_em(model, n_paths: int, n_steps: int) -> Callable[[], None] | None:
+def _numba_em(model, n_paths: int, n_steps: int,
+              parallel: bool = False) -> Callable[[], None] | None:
+    """(e): the closed-form scheme compiled with numba (``parallel``: paths over all cores with
+    ``prange``); None when numba is not installed."""
     try:
         import numba  # type: ignore[import-not-found]
     except ImportError:
@@ -151,11 +154,11 @@ def _numba_em(model, n_paths: int, n_steps: int) -> Callable[[], None] | None:
     dt = model.default_dt
     k = K_C1
 
-    @numba.njit(cache=False, fastmath=False)
+    @numba.njit(cache=False, fastmath=False, parallel=parallel)
     def loop(x, w, v, n_steps):  # pragma: no cover - compiled
-        for j in range(n_steps):
-            for i in range(x.shape[0]):
-                th1, d1, th2, d2 = x[i, 0], x[i, 1], x[i, 2], x[i, 3]
+        for i in numba.prange(x.shape[0]):  # paths are independent: whole paths per thread
+            th1, d1, th2, d2 = x[i, 0], x[i, 1], x[i, 2], x[i, 3]
+            for j in range(n_steps):
                 t1 = -(k[0, 0] * th1 + k[0, 1] * d1 + k[0, 2] * th2 + k[0, 3] * d2) + v[j, i, 0]
                 t2 = -(k[1, 0] * th1 + k[1, 1] * d1 + k[1, 2] * th2 + k[1, 3] * d2) + v[j, i, 1]
                 c12 = np.cos(th1 - th2)
@@ -165,10 +168,8 @@ def _numba_em(model, n_paths: int, n_steps: int) -> Callable[[], None] | None:
                 det = h[2] * h[4] - (h[3] * c12) ** 2
                 a1 = (h[4] * r1 - h[3] * c12 * r2) / det
                 a2 = (h[2] * r2 - h[3] * c12 * r1) / det
-                x[i, 0] = th1 + dt * d1
-                x[i, 1] = d1 + dt * a1
-                x[i, 2] = th2 + dt * d2
-                x[i, 3] = d2 + dt * a2
+                th1, d1, th2, d2 = th1 + dt * d1, d1 + dt * a1, th2 + dt * d2, d2 + dt * a2
+            x[i, 0], x[i, 1], x[i, 2], x[i, 3] = th1, d1, th2, d2
 
     def run() -> None:
         rng = np.random.default_rng(0)
@@ -284,8 +285,10 @@ def run_benchmarks(quick: bool = False, json_path: str | None = None,
          _numpy_em(model, n_paths, steps, "solve"), steps * n_paths),
         (f"(d) numpy_em closed_form (N={n_paths}, hand-optimised)",
          _numpy_em(model, n_paths, steps, "closed_form"), steps * n_paths),
-        (f"(e) numba_em closed_form (N={n_paths})", _numba_em(model, n_paths, steps),
+        (f"(e) numba_em closed_form (N={n_paths}, 1 thread)", _numba_em(model, n_paths, steps),
          steps * n_paths),
+        (f"(e) numba_em closed_form (N={n_paths}, parallel)",
+         _numba_em(model, n_paths, steps, parallel=True), steps * n_paths),
     ]
     results: dict[str, Any] = {"machine": machine_info(), "n_paths": n_paths, "quick": quick,
                                "threads": threads, "repeats": repeats, "cases": {},
@@ -317,8 +320,10 @@ def run_benchmarks(quick: bool = False, json_path: str | None = None,
         "engine / numpy_em(closed_form)": c["engine"] / c["numpy_cf"],
         "engine 1 kHz / raw_mujoco": c["engine_1k"] / c["raw_mujoco"],
     }
-    if c.get("numba_em"):
-        ratios["engine / numba_em"] = c["engine"] / c["numba_em"]
+    for label, key in (("1 thread", "numba_em"), ("parallel", "numba_par")):
+        found = results["cases"].get(f"(e) numba_em closed_form (N={n_paths}, {label})", {})
+        if found.get("us_per_path_step"):
+            ratios[f"engine / {key}"] = c["engine"] / found["us_per_path_step"]
     results["ratios"] = ratios
     echo("ratios (same run):")
     for k, v in ratios.items():

@@ -36,8 +36,9 @@ import numpy as np
 from . import streams
 from .controllers import Controller, SimState, make, zero_order_hold_steps
 from .errors import PostureError, check_positive, check_rate_divides
-from .layout import choose_replicas, replicated_model
-from .linalg import apply_matrix
+from .layout import choose_replicas, replicated_model, skip_absent_stages
+from .linalg import apply_matrix, columns
+from .mjwarnings import CapturedWarnings
 from .models import PostureModel, load_model
 from .perturbations import Perturbation
 from .progress import Progress
@@ -45,6 +46,10 @@ from .trajectory import Trajectory
 
 #: Physics steps drawn and stepped per block (rounded to whole sample/control periods).
 BLOCK_STEPS = 2000
+
+#: The state of a simulation a rollout segment can be repeated from (the engine's models have
+#: no activations, mocap bodies, plugins or user data; ``act`` is kept for models that do).
+_SNAPSHOT = ("time", "qpos", "qvel", "act", "qacc_warmstart")
 
 #: ``Trajectory.end_reason`` of a path that ran the whole duration.
 COMPLETED = "completed"
@@ -64,14 +69,6 @@ def versions() -> dict[str, str]:
         "numpy": np.__version__,
         "python": sys.version.split()[0],
     }
-
-
-def _columns(ids: np.ndarray) -> slice | np.ndarray:
-    """``ids`` as a slice when they are consecutive, else as they are."""
-    ids = np.asarray(ids, dtype=int)
-    if len(ids) and np.array_equal(ids, np.arange(ids[0], ids[0] + len(ids))):
-        return slice(int(ids[0]), int(ids[0]) + len(ids))
-    return ids
 
 
 def _resolve_controller(
@@ -262,6 +259,7 @@ def simulate(
     mjm.opt.timestep = dt
     # a reset would restart every replica of a simulation: the engine stops diverged paths
     mjm.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+    skip_absent_stages(mjm)  # no springs, dampers or constraints: skip their stages
     base_state = None if perturbation is None else perturbation.initial_base_state(base.names, dt)
     qpos0, qvel0 = _initial_rows(model, initial_state, n, base_state)
     if model.definition.check_state is not None:
@@ -277,7 +275,9 @@ def simulate(
     c3 = batch.bind("ctrl").reshape(nsim, replicas, nu)
     q3[...] = np.concatenate([qpos0, np.repeat(home_q, n_rows - n, 0)]).reshape(q3.shape)
     v3[...] = np.concatenate([qvel0, np.repeat(home_v, n_rows - n, 0)]).reshape(v3.shape)
-    batch.forward()
+    warns = CapturedWarnings(nv, nu)
+    with warns:
+        batch.forward()
     if replicas == 1:  # one path per simulation: the bound arrays are the per-path arrays
         qpos, qvel = q3.reshape(n_rows, nq), v3.reshape(n_rows, nv)
     else:  # copies refreshed before the controller and the records read them
@@ -290,7 +290,7 @@ def simulate(
 
     joint_act = model.joint_actuators
     # column selections as slices where they are contiguous (views instead of fancy copies)
-    base_cols, joint_cols = _columns(base.actuator_ids), _columns(joint_act)
+    base_cols, joint_cols = columns(base.actuator_ids), columns(joint_act)
     ctrl_obj.reset(n)
     noise_b = ctrl_obj.noise_matrix(dt)
     if noise_b is not None:
@@ -320,18 +320,19 @@ def simulate(
     end_step = np.full(n, n_steps)  # the step at which a path was stopped
     dead = np.zeros(n_rows, bool)
     dead[n:] = True  # padding replicas carry no path
+    any_dead = bool(dead.any())
     stepping: np.ndarray | None = None if n_rows == n else np.arange(nsim)
 
     coords = model.coordinates
     reasons = [COMPLETED] * n
     end_time = np.full(n, n_steps * dt)  # when each path was seen to fall or diverge
+    kept_sample = np.zeros(n, bool)  # the sample at end_time recorded (state, no control)
     angle_cols = [coords.state_names.index(c) for c in coords.coordinate_names]
 
     def watch(step: int) -> None:
         """Stop paths whose state is non-finite or huge (MuJoCo's automatic reset is off) or,
         with ``fall_angle``, whose paper angles passed it: their replica is parked at home with
         zero controls; records end at the failing sample (a fall's sample is kept)."""
-        nonlocal stepping
         rows_q, rows_v = qpos[:n], qvel[:n]
         bad = ~(np.isfinite(rows_q).all(1) & np.isfinite(rows_v).all(1)
                 & (np.abs(rows_q) < HUGE).all(1) & (np.abs(rows_v) < HUGE).all(1)) & ~dead[:n]
@@ -350,74 +351,135 @@ def simulate(
         fell |= by_user
         if not (bad.any() or fell.any()):
             return
-        for i in np.nonzero(bad | fell)[0]:
-            end_step[i] = min(step + 1 if fell[i] else step, n_steps)
-            end_time[i] = step * dt
+
+        def why(i: int) -> str:
             if by_user[i]:
-                reasons[i] = f"stopped by criterion at t = {step * dt:.6g} s"
-            elif fell[i]:
+                return f"stopped by criterion at t = {step * dt:.6g} s"
+            if fell[i]:
                 worst = int(np.argmax(angles[i]))
-                reasons[i] = (f"fell: |{coords.coordinate_names[worst]}| > "
-                              f"{fall_angle:.4g} rad at t = {step * dt:.6g} s")
-            else:
-                reasons[i] = UNSTABLE
+                return (f"fell: |{coords.coordinate_names[worst]}| > {fall_angle:.4g} rad at "
+                        f"t = {step * dt:.6g} s")
+            said = warns.about_replica(i % replicas)
+            return UNSTABLE if said is None else f"{UNSTABLE} (MuJoCo: {said})"
+
+        rows = np.nonzero(bad | fell)[0]
+        end_paths(step, rows, why, fell[rows])
+
+    def check_controls(step: int) -> None:
+        """Stop paths whose controller output is non-finite or huge before MuJoCo sees it:
+        MuJoCo zeroes the controls of a whole simulation, so of every replica, when one is
+        bad.  The step's state is kept (a sample then records it, with no control)."""
+        rows = np.nonzero(~(np.abs(held[:n]) < HUGE).all(1) & ~dead[:n])[0]
+        msg = f"{UNSTABLE} (controller output non-finite or huge at t = {step * dt:.6g} s)"
+        end_paths(step, rows, lambda i: msg, np.full(len(rows), step % sample_every == 0))
+
+    def end_paths(step: int, rows: np.ndarray, why: Callable[[int], str],
+                  kept: np.ndarray) -> None:
+        """End paths ``rows`` at ``step``: their replicas are parked at home with zero
+        controls; records end at that step (``kept``: the step's sample is kept, without its
+        control, which was not applied)."""
+        nonlocal stepping, any_dead
+        for i, keep in zip(rows, kept, strict=True):
+            end_step[i] = min(step + 1 if keep else step, n_steps)
+            end_time[i] = step * dt
+            kept_sample[i] = keep
+            reasons[i] = why(int(i))
             q3[i // replicas, i % replicas] = home_q[0]
             v3[i // replicas, i % replicas] = home_v[0]
-        dead[:n] |= bad | fell
+        dead[rows] = True
+        any_dead = True
         held[dead] = 0.0
         add[:, dead] = 0.0  # parked replicas get no noise or base motion
         refresh()
         live = ~dead.reshape(nsim, replicas).all(1)
         stepping = None if live.all() else np.nonzero(live)[0]
 
-    for start in range(0, n_steps, block):
-        nb = min(block, n_steps - start)
-        t_block = (start + np.arange(nb)) * dt
-        add[:nb] = 0.0
-        if perturbation is not None:
-            acc[:nb] = perturbation.acceleration(t_block, dt, base.names, platform_streams,
-                                                 path_ids)
-            add[:nb, :n, base_cols] = base.controls(acc[:nb])
-        if noise_b is not None:
-            xi = ctrl_streams.standard_normal(nb, noise_b.shape[1])
-            add[:nb, :n, joint_cols] += apply_matrix(xi, noise_b)
-        if dead.any():
-            add[:nb, dead] = 0.0
-        for j in range(nb):
-            step = start + j
-            sample = step % sample_every == 0
-            if sample or step % ctrl_every == 0:
-                refresh()
-            if sample:
-                s = step // sample_every
-                rec_qpos[:, s] = qpos[:n]
-                rec_qvel[:, s] = qvel[:n]
-                watch(step)
-            if step % ctrl_every == 0:
-                state.t = step * dt
-                state.base_acc = acc[j]
-                u = ctrl_obj(state.t, state)
-                held[:n, joint_cols] = u
-                if dead.any():
-                    held[dead] = 0.0
-            np.add(add4[j], held3, out=c3)
-            if sample:
-                np.add(held[:n], add[j, :n], out=rec_ctrl[:, s])
-                rec_acc[:, s] = acc[j]
-            if stepping is None:
-                batch.step()
-            elif len(stepping):
-                batch.step(stepping)
-        bar.update(nb)
-    bar.close()
-    refresh()
-    watch(n_steps)
+    # physics steps between events (samples, control updates): stepped in C by one rollout
+    seg = math.gcd(sample_every, ctrl_every)
+    if mjm.nmocap or mjm.nuserdata or mjm.npluginstate:
+        seg = 1  # state a snapshot would miss: no rollouts
+    ctl = np.empty((nsim, seg, replicas * nu))
+    ctl4 = ctl.reshape(nsim, seg, replicas, nu)
+    sim_time = batch.bind("time")
+    snapshot = {f: batch.bind(f) for f in _SNAPSHOT}  # the state a rollout starts from
+    saved = {f: np.empty_like(a) for f, a in snapshot.items()}
+
+    def advance(j: int) -> None:
+        """Steps ``j .. j + seg - 1`` of the block as one ``Batch.rollout`` (controls
+        ``held + add``).  A rollout stops a simulation whose warning counters rise (a
+        diverging replica); such a simulation is stepped again from its saved state one
+        ``mj_step`` at a time, as at the physics rate, so its other replicas continue
+        unaffected and every layout gives the same numbers."""
+        if stepping is not None and not len(stepping):
+            return
+        np.add(add4[j:j + seg].transpose(1, 0, 2, 3), held3[:, None], out=ctl4)
+        for f, a in snapshot.items():
+            np.copyto(saved[f], a)
+        sims = np.arange(nsim) if stepping is None else stepping
+        batch.rollout(seg, control=ctl if stepping is None else ctl[stepping], record=(),
+                      ids=stepping)
+        for sim in sims[sim_time[sims] < saved["time"][sims] + (seg - 0.5) * dt]:
+            for f, a in snapshot.items():
+                a[sim] = saved[f][sim]
+            for k in range(seg):
+                c3[sim] = ctl4[sim, k]
+                batch.step([int(sim)])
+
+    with warns:  # MuJoCo's instability warnings: kept and quoted in end_reason, not printed
+        for start in range(0, n_steps, block):
+            nb = min(block, n_steps - start)
+            t_block = (start + np.arange(nb)) * dt
+            add[:nb] = 0.0
+            if perturbation is not None:
+                acc[:nb] = perturbation.acceleration(t_block, dt, base.names, platform_streams,
+                                                     path_ids)
+                add[:nb, :n, base_cols] = base.controls(acc[:nb])
+            if noise_b is not None:
+                xi = ctrl_streams.standard_normal(nb, noise_b.shape[1])
+                add[:nb, :n, joint_cols] += apply_matrix(xi, noise_b)
+            if any_dead:
+                add[:nb, dead] = 0.0
+            for j in range(0, nb, seg):
+                step = start + j
+                sample = step % sample_every == 0
+                control = step % ctrl_every == 0
+                if sample or control:
+                    refresh()
+                if sample:
+                    s = step // sample_every
+                    rec_qpos[:, s] = qpos[:n]
+                    rec_qvel[:, s] = qvel[:n]
+                    watch(step)
+                if control:
+                    state.t = step * dt
+                    state.base_acc = acc[j]
+                    u = ctrl_obj(state.t, state)
+                    held[:n, joint_cols] = u
+                    if any_dead:
+                        held[dead] = 0.0
+                    if not (held.max() < HUGE and held.min() > -HUGE):  # also NaN
+                        check_controls(step)
+                if sample:
+                    np.add(held[:n], add[j, :n], out=rec_ctrl[:, s])
+                    rec_acc[:, s] = acc[j]
+                if seg > 1:
+                    advance(j)
+                    continue
+                np.add(add4[j], held3, out=c3)
+                if stepping is None:
+                    batch.step()
+                elif len(stepping):
+                    batch.step(stepping)
+            bar.update(nb)
+        bar.close()
+        refresh()
+        watch(n_steps)
     ended = np.array([r != COMPLETED for r in reasons])
     for i in np.nonzero(ended)[0]:  # records from the failing step on are not physics
         first = -(-end_step[i] // sample_every)
         for rec in (rec_qpos, rec_qvel, rec_ctrl, rec_acc):
             rec[i, first:] = np.nan
-        if reasons[i] != UNSTABLE and first:  # a fall: its sample's control was not applied
+        if kept_sample[i] and first:  # the sample's control was not applied
             rec_ctrl[i, first - 1] = np.nan
 
     coords = model.coordinates
@@ -432,6 +494,7 @@ def simulate(
         "sample_rate": float(sample_rate),
         "control_rate": None if control_rate is None else float(control_rate),
         "n_paths": n,
+        "mujoco_warnings": warns.count,
         "versions": versions(),
     }
     return Trajectory(

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -97,6 +96,12 @@ class Trajectory:
             f"unknown column {name!r}; available: {', '.join(self.state_names + self.force_names)}"
         )
 
+    def ended_early(self) -> dict[str, int]:
+        """Paths that did not complete, counted by kind: ``"unstable"`` (non-finite or huge
+        state), ``"fell"`` (fall criterion) or ``"stopped by criterion"`` (user ``stop``)."""
+        kinds = [r.split(":")[0].split(" (")[0] for r in self.end_reason if r != "completed"]
+        return {k: kinds.count(k) for k in sorted(set(kinds))}
+
     def summary(self) -> dict[str, Any]:
         """Per-column statistics over all paths (JSON-serialisable)."""
         out: dict[str, Any] = {
@@ -105,8 +110,7 @@ class Trajectory:
             "duration": float(self.metadata.get("duration", np.nan)),
             "n_samples": self.n_samples,
             "n_completed": int(sum(r == "completed" for r in self.end_reason)),
-            "ended_early": {r: int(sum(x == r for x in self.end_reason))
-                            for r in sorted(set(self.end_reason)) if r != "completed"},
+            "ended_early": self.ended_early(),
         }
         cols = {}
         for name in self.state_names + self.force_names:
@@ -124,11 +128,8 @@ class Trajectory:
         return out
 
     # -- files ---------------------------------------------------------------------------
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write ``path`` (``.npz``) atomically: a temporary file renamed into place."""
-        path = Path(path)
-        if path.suffix != ".npz":
-            raise PostureError(f"trajectory files end in .npz, got {path.name!r}")
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The arrays of the ``.npz`` format (names and metadata as string arrays)."""
         arrays: dict[str, np.ndarray] = {name: getattr(self, name) for name in _ARRAYS}
         for name in _NAMES:
             arrays[name] = np.array(getattr(self, name), dtype=str)
@@ -136,19 +137,18 @@ class Trajectory:
         arrays["format_version"] = np.array(FORMAT_VERSION)
         arrays["model"] = np.array(self.model)
         arrays["metadata"] = np.array(json.dumps(self.metadata))
+        return arrays
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write ``path`` (``.npz``) atomically: a temporary file renamed into place."""
+        from .checkpoint import save_npz
+
+        path = Path(path)
+        if path.suffix != ".npz":
+            raise PostureError(f"trajectory files end in .npz, got {path.name!r}")
+        arrays = self.to_arrays()
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".npz", dir=path.parent)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, **arrays)
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file normal modes
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+        return save_npz(path, arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Trajectory:
@@ -161,14 +161,19 @@ class Trajectory:
                 data = {k: f[k] for k in f.files}
         except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
             raise PostureError(f"{path.name}: not a readable .npz trajectory ({exc})") from None
+        return cls.from_arrays(data, path.name)
+
+    @classmethod
+    def from_arrays(cls, data: dict[str, np.ndarray], source: str = "trajectory") -> Trajectory:
+        """The trajectory of :meth:`to_arrays`' dict; a foreign dict raises PostureError."""
         if str(data.get("format", "")) != FORMAT:
-            raise PostureError(f"{path.name}: not a posture_mj trajectory file")
+            raise PostureError(f"{source}: not a posture_mj trajectory file")
         if int(data["format_version"]) > FORMAT_VERSION:
-            raise PostureError(f"{path.name}: format version {int(data['format_version'])} is "
+            raise PostureError(f"{source}: format version {int(data['format_version'])} is "
                                f"newer than this posture_mj reads ({FORMAT_VERSION})")
         missing = [k for k in _ARRAYS + _NAMES if k not in data]
         if missing:
-            raise PostureError(f"{path.name}: trajectory file lacks {', '.join(missing)}")
+            raise PostureError(f"{source}: trajectory file lacks {', '.join(missing)}")
         kwargs: dict[str, Any] = {k: data[k] for k in _ARRAYS}
         kwargs.update({k: tuple(str(x) for x in data[k]) for k in _NAMES})
         return cls(model=str(data["model"]), metadata=json.loads(str(data["metadata"])), **kwargs)

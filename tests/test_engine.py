@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import re
+
+import mujoco
 import numpy as np
 import pytest
 
@@ -183,21 +186,84 @@ def test_every_batch_layout_gives_identical_trajectories(name):
         assert np.array_equal(other.final_qvel, ref.final_qvel), replicas
 
 
-def test_a_diverging_path_stops_and_the_others_continue(dip):
-    """Huge gains on one path (per-path initial state far off): it is stopped and recorded,
-    its replica neighbours are unaffected."""
+@pytest.mark.parametrize("name", ["dip_platform", "torso", "stance3d"])
+def test_engine_steps_are_plain_mj_step_on_the_model(name):
+    """Replaying the engine's recorded controls through ``mj_step`` on the model as loaded
+    gives the engine's states bit for bit: batch layouts and the stages the engine skips
+    (:func:`posture_mj.layout.skip_absent_stages`) change no number."""
+    import mujoco
+
+    model = pm.load_model(name)
+    dt = model.default_dt
+    kw = dict(duration=40 * dt, dt=dt, sample_rate=1.0 / dt, n_paths=3, seed=1,
+              progress=False)
+    if name != "stance3d":
+        kw["perturbation"] = WHITE if name == "dip_platform" else pert.Sinusoid(0.3, 1.0)
+    tr = pm.simulate(model, **kw)
+    m = model.mjmodel
+    assert not (m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_SPRING))
+    for p in range(3):
+        d = mujoco.MjData(m)
+        d.qpos[:], d.qvel[:] = tr.qpos[p, 0], tr.qvel[p, 0]
+        for k in range(len(tr.time) - 1):
+            d.ctrl[:] = tr.ctrl[p, k]
+            mujoco.mj_step(m, d)
+            assert np.array_equal(d.qpos, tr.qpos[p, k + 1]), (p, k)
+            assert np.array_equal(d.qvel, tr.qvel[p, k + 1]), (p, k)
+
+
+@pytest.mark.parametrize("controller", ["state_feedback", "passive"])
+def test_a_diverging_path_stops_and_the_others_continue(dip, controller):
+    """One path starts absurdly far (state_feedback: its torques are huge at once; passive:
+    its state overflows): it is stopped and recorded, its replica neighbours, driven by
+    platform noise, are unaffected (MuJoCo zeroes all controls of a simulation when one is
+    bad, so the engine must stop such a path before MuJoCo sees its controls)."""
     x0 = np.zeros((6, 4))
-    x0[2] = [1e6, 1e8, 0.0, 0.0]  # path 2 starts absurdly far: it diverges at once
+    x0[2] = [1e6, 1e8, 0.0, 0.0] if controller == "state_feedback" else [0.0, 3e9, 0.0, 3e9]
     kw = dict(duration=0.2, n_paths=6, seed=1, progress=False, initial_state=x0,
-              controller_params={"noise_std": 0.0}, fall_angle=False)
-    packed = pm.simulate(dip, **kw, replicas=3)
-    alone = pm.simulate(dip, **kw, replicas=1)
+              perturbation=WHITE, fall_angle=False)
+    packed = pm.simulate(dip, controller, **kw, replicas=3)
+    alone = pm.simulate(dip, controller, **kw, replicas=1)
     assert packed.end_reason[2].startswith("unstable") and packed.end_time[2] < 0.2
     assert all(r == "completed" for i, r in enumerate(packed.end_reason) if i != 2)
     assert np.isnan(packed.qpos[2, -1]).all() and np.isnan(packed.final_qpos[2]).all()
     keep = [0, 1, 3, 4, 5]
+    assert np.abs(packed.qpos[keep, -1]).min() > 0  # the neighbours moved
     assert np.array_equal(packed.qpos[keep], alone.qpos[keep])
-    assert packed.summary()["ended_early"] == {packed.end_reason[2]: 1}
+    assert np.array_equal(packed.ctrl[keep], alone.ctrl[keep])
+    assert packed.end_reason == alone.end_reason
+    assert packed.summary()["ended_early"] == {"unstable": 1}
+    if controller == "state_feedback":
+        assert "controller output non-finite or huge at t = 0 s" in packed.end_reason[2]
+        assert not np.isnan(packed.qpos[2, 0]).any() and np.isnan(packed.ctrl[2, 0]).all()
+    else:
+        # MuJoCo's own warning about that path is quoted (indices of the path's own
+        # model), not printed, and counted in the metadata
+        assert "(MuJoCo: Nan, Inf or huge value in" in packed.end_reason[2]
+        assert re.search(r"at (DOF|ACTUATOR) [0-2]\b", packed.end_reason[2])
+        assert packed.metadata["mujoco_warnings"] >= 1
+    assert mujoco.get_mju_user_warning() is None  # the default handler is back
+
+
+@pytest.mark.parametrize("diverging", [False, True])
+def test_decimated_control_rollouts_equal_step_by_step(dip, diverging):
+    """Between control updates the engine steps in C (``Batch.rollout``); with samples at
+    the physics rate it steps one ``mj_step`` at a time: same numbers.  A diverging path
+    makes its rollout stop its whole simulation; that simulation is stepped again from its
+    saved state, so its replica neighbours are unaffected."""
+    x0 = np.zeros((6, 4))
+    if diverging:
+        x0[2] = [1e6, 1e8, 0.0, 0.0]
+    kw = dict(duration=0.1, n_paths=6, seed=4, progress=False, initial_state=x0,
+              perturbation=WHITE, control_rate=1000.0, fall_angle=False)
+    fine = pm.simulate(dip, **kw, sample_rate=1e4, replicas=1)  # one step per event
+    for replicas in (1, 3):
+        coarse = pm.simulate(dip, **kw, sample_rate=1000.0, replicas=replicas)
+        keep = [0, 1, 3, 4, 5] if diverging else list(range(6))
+        assert np.array_equal(coarse.qpos[keep], fine.qpos[keep, ::10]), replicas
+        assert np.array_equal(coarse.ctrl[keep], fine.ctrl[keep, ::10]), replicas
+        assert np.array_equal(coarse.final_qvel[keep], fine.final_qvel[keep]), replicas
+        assert coarse.end_reason[2].startswith("unstable") == diverging
 
 
 def test_benchmark_quick_mode_runs_and_reports_every_case(tmp_path):
