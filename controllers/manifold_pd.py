@@ -68,7 +68,7 @@ from posture_mj import streams
 from posture_mj.controllers import Controller, SimState, register
 from posture_mj.dynamics import DynamicsProbe
 from posture_mj.errors import PostureError
-from posture_mj.linalg import columns
+from posture_mj.linalg import columns, combine_columns, combine_row, nonzero_columns
 
 #: Free coordinates and closing constraint of the models this law is defined for.
 MODEL_DEFAULTS: dict[str, dict[str, Any]] = {
@@ -163,9 +163,18 @@ class ManifoldPD(Controller):
             raise PostureError(f"iterations must be an integer >= 1, got {iterations!r}")
         self.method = method
         self.iterations = iterations
-        self._n_h = len(hinge)
-        self._h_cols = columns(self._h)
+        # outputs (joint actuators in model order): output c drives dof out_dofs[c]
+        out_dofs = np.empty(len(hinge), int)
+        out_dofs[self._columns] = self._h
+        self._out_cols = columns(out_dofs)
+        self._h_from_out = self._columns  # tau_h = tau_out[:, columns]
+        self._gear_out = np.empty(len(hinge))
+        self._gear_out[self._columns] = self._gear
+        self._unit_gear = bool((self._gear_out == 1.0).all())
         self._hf_cols = columns(self._free_dofs)
+        self._fb_gain = np.hstack([-self.kp, -self.kd])  # on [p1, p1dot]
+        self._fb_rows = self._fb_gain.tolist()
+        self._fb_terms = nonzero_columns(self._fb_gain)
         self._gravcomp_model: mujoco.MjModel | None = None
         self._serial_data: mujoco.MjData | None = None
         self._pool: tuple[Any, dict[str, np.ndarray]] | None = None
@@ -228,32 +237,34 @@ class ManifoldPD(Controller):
         tau = (m_basis @ p1ddot)[:, :, 0] + drive
         return {"tau": tau, "F1": basis, "M1": m1, "u1": u1, "p1": p1, "p1dot": p1dot}
 
-    def _feedback(self, t: float, state: SimState) -> np.ndarray:
-        """``-Kp p1 - Kd p1dot (+ w)`` on the free joints, ``(n_paths, n_free)``."""
-        fb = -(state.qpos[:, self._free_qpos] @ self.kp.T) - state.qvel[:, self._free_dofs] @ (
-            self.kd.T)
-        if self.disturbance_amplitude:
-            fb = fb + self.disturbance(t, state.paths)
-        return fb
+    def _feedback_columns(self, state: SimState) -> list[np.ndarray]:
+        q, v = state.qpos, state.qvel
+        return [q[:, i] for i in self._free_qpos] + [v[:, i] for i in self._free_dofs]
 
     def solver_torques(self, t: float, state: SimState) -> np.ndarray:
-        """The law's joint torques by the constraint-solver method (see the module docstring).
+        """The law's joint torques by the constraint-solver method (see the module docstring),
+        ``(n_paths, n_joints)`` in the coordinate map's joint order."""
+        return self._solve(t, state)[:, self._h_from_out]
+
+    def _solve(self, t: float, state: SimState) -> np.ndarray:
+        """Joint torques in the order of the controller's outputs.
 
         MuJoCo evaluates a scratch copy of the model whose bodies carry gravity compensation
         (``gravcomp = 1``: ``qfrc_gravcomp`` is the ``G`` of eq. 37).  Up to
-        :data:`SERIAL_PATHS` paths go through one ``MjData`` in a loop; more go through a
-        private :class:`mujoco.batch.Batch` on the rollout's threads.  Both run the same MuJoCo
-        functions on the same inputs with the same arithmetic after them, so a path's torque
-        is bit-identical either way (``tests/test_stance3d.py``).
+        :data:`SERIAL_PATHS` paths go through one ``MjData`` in a loop (the PD term in
+        Python floats); more go through a private :class:`mujoco.batch.Batch` on the
+        rollout's threads (the PD term by :func:`~posture_mj.linalg.combine_columns`).  Both
+        run the same MuJoCo functions on the same inputs and the same IEEE operations in the
+        same order around them, so a path's torque is bit-identical either way
+        (``tests/test_stance3d.py``).
         """
-        fb = self._feedback(t, state)
         acc = None
         if len(self._base_act) and state.base_acc is not None:
             acc = np.asarray(state.base_acc) * self._base_scale
-        n = fb.shape[0]
-        if n <= SERIAL_PATHS:
-            return self._serial(state, fb, acc)
-        return self._batched(state, fb, acc)
+        w = self.disturbance(t, state.paths) if self.disturbance_amplitude else None
+        if state.qpos.shape[0] <= SERIAL_PATHS:
+            return self._serial(state, acc, w)
+        return self._batched(state, acc, w)
 
     def _scratch_model(self) -> mujoco.MjModel:
         if self._gravcomp_model is None:
@@ -267,37 +278,44 @@ class ManifoldPD(Controller):
             self._gravcomp_model = gm
         return self._gravcomp_model
 
-    def _serial(self, state: SimState, fb: np.ndarray, acc: np.ndarray | None) -> np.ndarray:
+    def _serial(self, state: SimState, acc: np.ndarray | None,
+                w: np.ndarray | None) -> np.ndarray:
         m = self._scratch_model()
         if self._serial_data is None:
             self._serial_data = mujoco.MjData(m)
         d = self._serial_data
         qpos, qvel, warm, ctrl = d.qpos, d.qvel, d.qacc_warmstart, d.ctrl
         applied, grav, cons = d.qfrc_applied, d.qfrc_gravcomp, d.qfrc_constraint
-        h, hf, vel = self._h_cols, self._hf_cols, int(mujoco.mjtStage.mjSTAGE_VEL)
+        o, hf, vel = self._out_cols, self._hf_cols, int(mujoco.mjtStage.mjSTAGE_VEL)
         ctrl[:] = 0.0
         applied[:] = 0.0
-        tau = np.empty((fb.shape[0], self._n_h))
-        for i in range(fb.shape[0]):
+        n = state.qpos.shape[0]
+        tau = np.empty((n, self.n_controls))
+        for i in range(n):
+            x = [float(c[i]) for c in self._feedback_columns(state)]
+            fb = combine_row(self._fb_rows, x, self._fb_terms)
+            if w is not None:
+                fb = [f + wi for f, wi in zip(fb, w[i], strict=True)]
             qpos[:] = state.qpos[i]
             qvel[:] = state.qvel[i]
             warm[:] = 0.0  # each path's solve independent of the previous path
             if acc is not None:
                 ctrl[self._base_act] = acc[i]
-            applied[hf] = fb[i]
+            applied[hf] = fb
             mujoco.mj_forward(m, d)
-            ti = grav[h] + applied[h] + cons[h]
+            ti = grav[o] + applied[o] + cons[o]
             for _ in range(1, self.iterations):  # again with the corrected torque
-                applied[h] = ti - grav[h]
+                applied[o] = ti - grav[o]
                 warm[:] = 0.0
                 mujoco.mj_forwardSkip(m, d, vel, 1)
-                ti = ti + cons[h]
+                ti = ti + cons[o]
             tau[i] = ti
-            applied[h] = 0.0
+            applied[o] = 0.0
         return tau
 
-    def _batched(self, state: SimState, fb: np.ndarray, acc: np.ndarray | None) -> np.ndarray:
-        n = fb.shape[0]
+    def _batched(self, state: SimState, acc: np.ndarray | None,
+                 w: np.ndarray | None) -> np.ndarray:
+        n = state.qpos.shape[0]
         threads = getattr(state.batch, "nthread", 0) or (os.cpu_count() or 1)
         if self._pool is None or self._pool[0].nsim != n:
             b = mujoco.batch.Batch(self._scratch_model(), nsim=n, nthread=int(min(threads, n)))
@@ -308,7 +326,10 @@ class ManifoldPD(Controller):
         b, a = self._pool
         applied, grav, cons, warm = (a["qfrc_applied"], a["qfrc_gravcomp"],
                                      a["qfrc_constraint"], a["qacc_warmstart"])
-        h, hf = self._h_cols, self._hf_cols
+        o, hf = self._out_cols, self._hf_cols
+        fb = combine_columns(self._fb_gain, self._feedback_columns(state), self._fb_terms).T
+        if w is not None:
+            fb = fb + w
         a["qpos"][:] = state.qpos
         a["qvel"][:] = state.qvel
         a["ctrl"][:] = 0.0
@@ -318,19 +339,19 @@ class ManifoldPD(Controller):
         applied[:, hf] = fb
         warm[:] = 0.0
         b.forward()
-        tau = grav[:, h] + applied[:, h] + cons[:, h]
+        tau = grav[:, o] + applied[:, o] + cons[:, o]
         for _ in range(1, self.iterations):
-            applied[:, h] = tau - grav[:, h]
+            applied[:, o] = tau - grav[:, o]
             warm[:] = 0.0
             b.forward()
-            tau = tau + cons[:, h]
+            tau = tau + cons[:, o]
         return tau
 
     def __call__(self, t: float, state: SimState) -> np.ndarray:
         if self.method == "solver":
-            tau = self.solver_torques(t, state)
-        else:
-            tau = self.torques(t, state)["tau"]
+            tau = self._solve(t, state)
+            return tau if self._unit_gear else tau / self._gear_out
+        tau = self.torques(t, state)["tau"]
         out = np.zeros((tau.shape[0], self.n_controls))
         out[:, self._columns] = tau / self._gear
         return out

@@ -379,6 +379,8 @@ def simulate(
         controls; records end at that step (``kept``: the step's sample is kept, without its
         control, which was not applied)."""
         nonlocal stepping, any_dead
+        if not len(rows):
+            return
         for i, keep in zip(rows, kept, strict=True):
             end_step[i] = min(step + 1 if keep else step, n_steps)
             end_time[i] = step * dt
@@ -457,7 +459,8 @@ def simulate(
                     held[:n, joint_cols] = u
                     if any_dead:
                         held[dead] = 0.0
-                    if not (held.max() < HUGE and held.min() > -HUGE):  # also NaN
+                    flat = held.reshape(-1)
+                    if not np.dot(flat, flat) < HUGE * HUGE:  # NaN, inf or huge (one call)
                         check_controls(step)
                 if sample:
                     np.add(held[:n], add[j, :n], out=rec_ctrl[:, s])

@@ -42,33 +42,49 @@ def apply_matrix(x: np.ndarray, a: np.ndarray, out: np.ndarray | None = None) ->
     return out
 
 
-def combine_columns(a: np.ndarray, cols: list[np.ndarray]) -> np.ndarray:
+def nonzero_columns(a: np.ndarray) -> list[int]:
+    """Columns of ``a`` with a non-zero coefficient, ascending: the terms
+    :func:`combine_columns` and :func:`combine_row` add, in that order."""
+    return [int(k) for k in np.flatnonzero(np.asarray(a, dtype=float).any(axis=0))]
+
+
+def combine_columns(a: np.ndarray, cols: list[np.ndarray],
+                    nonzero: list[int] | None = None) -> np.ndarray:
     """``y[i] = sum_k a[i, k] cols[k]`` for all rows ``i`` at once, accumulated in order
     ``k = 0, 1, ...``; returns ``(rows,) + cols[0].shape``.
 
     Same numbers as :func:`apply_matrix` up to the sign of zeros, in two ufunc calls per
     column instead of two per non-zero entry (all rows of a column in one broadcast), with the
-    columns given as views (no stacking).  Columns of ``a`` that are all zero are skipped.
+    columns given as views (no stacking).  Columns of ``a`` that are all zero are skipped
+    (``nonzero``: :func:`nonzero_columns` of ``a``, if known).
     """
     a = np.asarray(a, dtype=float)
     if a.ndim != 2 or a.shape[1] != len(cols):
         raise ValueError(f"matrix of shape {a.shape} cannot act on {len(cols)} columns")
     shape = (a.shape[0],) + np.shape(cols[0])
-    extra = (1,) * (len(shape) - 1)
-    out = np.zeros(shape)
-    tmp = np.empty(shape)
-    first = True
-    for k, col in enumerate(cols):
-        coef = a[:, k]
-        if not coef.any():
-            continue
-        coef = coef.reshape(coef.shape + extra)
-        if first:
-            np.multiply(coef, col, out=out)
-            first = False
-        else:
-            np.multiply(coef, col, out=tmp)
+    coefs = a.reshape(a.shape + (1,) * (len(shape) - 1))
+    terms = nonzero_columns(a) if nonzero is None else nonzero
+    if not terms:
+        return np.zeros(shape)
+    out = np.multiply(coefs[:, terms[0]], cols[terms[0]])
+    if len(terms) > 1:
+        tmp = np.empty(shape)
+        for k in terms[1:]:
+            np.multiply(coefs[:, k], cols[k], out=tmp)
             out += tmp
+    return out
+
+
+def combine_row(rows: list[list[float]], x: list[float], nonzero: list[int]) -> list[float]:
+    """One path of :func:`combine_columns` in Python floats (``rows``: ``a.tolist()``,
+    ``nonzero``: :func:`nonzero_columns` of ``a``): the same IEEE operations in the same
+    order, hence the same bits, without numpy's per-call cost."""
+    if not nonzero:
+        return [0.0] * len(rows)
+    k0 = nonzero[0]
+    out = [r[k0] * x[k0] for r in rows]
+    for k in nonzero[1:]:
+        out = [y + r[k] * x[k] for y, r in zip(out, rows, strict=True)]
     return out
 
 
