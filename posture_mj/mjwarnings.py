@@ -4,9 +4,10 @@ MuJoCo reports an unstable simulation (``Nan, Inf or huge value in QACC at DOF 7
 its warning callback, by default a line on stderr and ``MUJOCO_LOG.TXT``.  During
 :func:`posture_mj.simulate` the engine installs :class:`CapturedWarnings` instead: the messages
 are kept, a stopped path's ``end_reason`` quotes the one about its replica (indices rewritten
-to the single model's), and the trajectory's metadata counts them.  A handler the user had
-installed keeps receiving every message.  The handler is process-wide (MuJoCo has one): it is
-restored when the rollout ends, also on errors.
+to the single model's), and the trajectory's metadata counts them.  The handler is
+process-wide (MuJoCo has one): a handler installed before (dm_control installs one that raises)
+is not called during the rollout (a Python exception inside MuJoCo's step would abort the
+process) and is restored when the rollout ends, also on errors.
 """
 
 from __future__ import annotations
@@ -42,8 +43,6 @@ class CapturedWarnings:
         self.count += 1
         if len(self.messages) < MAX_KEPT:
             self.messages.append(str(message))
-        if self._previous is not None:
-            self._previous(message)
 
     def __enter__(self) -> CapturedWarnings:
         self._previous = mujoco.get_mju_user_warning()

@@ -242,8 +242,10 @@ def test_a_diverging_path_stops_and_the_others_continue(dip, controller):
     x0[2] = [1e6, 1e8, 0.0, 0.0] if controller == "state_feedback" else [0.0, 3e9, 0.0, 3e9]
     kw = dict(duration=0.2, n_paths=6, seed=1, progress=False, initial_state=x0,
               perturbation=WHITE, fall_angle=False)
+    before = mujoco.get_mju_user_warning()  # None, or dm_control's if it was imported
     packed = pm.simulate(dip, controller, **kw, replicas=3)
     alone = pm.simulate(dip, controller, **kw, replicas=1)
+    assert mujoco.get_mju_user_warning() is before  # the previous handler is back
     assert packed.end_reason[2].startswith("unstable") and packed.end_time[2] < 0.2
     assert all(r == "completed" for i, r in enumerate(packed.end_reason) if i != 2)
     assert np.isnan(packed.qpos[2, -1]).all() and np.isnan(packed.final_qpos[2]).all()
@@ -262,7 +264,6 @@ def test_a_diverging_path_stops_and_the_others_continue(dip, controller):
         assert "(MuJoCo: Nan, Inf or huge value in" in packed.end_reason[2]
         assert re.search(r"at (DOF|ACTUATOR) [0-2]\b", packed.end_reason[2])
         assert packed.metadata["mujoco_warnings"] >= 1
-    assert mujoco.get_mju_user_warning() is None  # the default handler is back
 
 
 @pytest.mark.parametrize("diverging", [False, True])
