@@ -111,7 +111,9 @@ def run_simulation(args: argparse.Namespace, out: Path) -> dict[str, Any]:
         "dt": traj.metadata["dt"],
         "files": {"trajectory": traj_path.name, "figure": fig.name},
     })
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    from .checkpoint import write_text
+
+    write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")  # atomic
     return summary
 
 
@@ -247,7 +249,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     if args.out is None:
         args.out = f"out/reproduce/{args.name}"
-    results = reproductions.run(args.name, args.out, quick=args.quick)
+    results = reproductions.run(args.name, args.out, quick=args.quick, fresh=args.fresh,
+                                keep_checkpoint=args.keep_checkpoint)
     print(f"reproduce {args.name}: wrote {args.out}/results.json and "
           f"{len(results.get('figures', []))} figure(s)")
     return 0
@@ -355,6 +358,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("name", help="reproduction name (e.g. hou, chow, askarian)")
     p.add_argument("--quick", action="store_true", help="shorter runs with the same outcomes")
     p.add_argument("--out", default=None, help="output folder (out/reproduce/NAME)")
+    p.add_argument("--fresh", action="store_true",
+                   help="hou, chow: discard the checkpoint of an interrupted run (OUT/.checkpoint) "
+                        "and start afresh (default: resume from it; askarian resumes from "
+                        "OUT/sweeps, delete that to start afresh)")
+    p.add_argument("--keep-checkpoint", action="store_true",
+                   help="hou, chow: keep OUT/.checkpoint after the results are written (a rerun "
+                        "then only analyses and plots)")
     p.set_defaults(func=_cmd_reproduce)
 
     p = sub.add_parser("bench", help="rollout benchmarks against peers (us per path-step)")
@@ -379,8 +389,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(f"posture-mj: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("posture-mj: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        detail = str(exc)  # checkpoint.Interrupted: what is saved, how to resume
+        print(f"posture-mj: interrupted{': ' + detail if detail else ''}", file=sys.stderr)
         return 130
 
 

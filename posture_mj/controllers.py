@@ -33,6 +33,7 @@ particular controller: it imports the built-in package and the entry points when
 from __future__ import annotations
 
 import importlib
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import metadata
@@ -48,6 +49,7 @@ BUILTIN_PACKAGE = "posture_mj_controllers"
 Factory = Callable[..., "Controller"]
 _REGISTRY: dict[str, Factory] = {}
 _loaded = False
+_load_lock = threading.RLock()  # threads of a sweep may make the first controller together
 
 
 @dataclass
@@ -157,19 +159,23 @@ def _load_plugins() -> None:
     global _loaded
     if _loaded:
         return
-    _loaded = True
-    importlib.import_module(BUILTIN_PACKAGE)
-    for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
-        if ep.name in _REGISTRY:
-            continue  # a built-in (or an earlier plugin) keeps its name
-        try:
-            factory = ep.load()
-        except Exception as exc:  # a broken plugin must not break the others
-            import warnings
+    with _load_lock:  # another thread sees the registry only once it is complete
+        if _loaded:
+            return
+        importlib.import_module(BUILTIN_PACKAGE)
+        for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
+            if ep.name in _REGISTRY:
+                continue  # a built-in (or an earlier plugin) keeps its name
+            try:
+                factory = ep.load()
+            except Exception as exc:  # a broken plugin must not break the others
+                import warnings
 
-            warnings.warn(f"controller plugin {ep.name!r} failed to load: {exc}", stacklevel=2)
-            continue
-        _REGISTRY[ep.name] = factory
+                warnings.warn(f"controller plugin {ep.name!r} failed to load: {exc}",
+                              stacklevel=2)
+                continue
+            _REGISTRY[ep.name] = factory
+        _loaded = True
 
 
 def available() -> list[str]:

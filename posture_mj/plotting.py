@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .checkpoint import save_figure
 from .trajectory import Trajectory
 
 
@@ -58,6 +59,6 @@ def plot_trajectory(traj: Trajectory, path: str | os.PathLike[str], max_paths: i
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)  # atomic: temporary file + rename
     plt.close(fig)
     return path

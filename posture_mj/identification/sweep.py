@@ -7,9 +7,10 @@ Two layers:
   an executor (a local process pool by default; any ``concurrent.futures.Executor``, e.g. a Dask
   cluster's ``client.get_executor()``); each completed task is written as one ``.npz`` file in
   the sweep folder, atomically (a temporary file renamed into place with ``os.replace``), by the
-  submitting process (so remote workers need no shared file system).  A ``manifest.json``
-  records what the folder holds; running again with the same manifest loads the finished
-  files and computes only the missing ones, so an interrupted sweep resumes where it stopped and
+  submitting process (so remote workers need no shared file system); the folder is a
+  :class:`posture_mj.checkpoint.CheckpointStore`.  A ``manifest.json`` records what the folder
+  holds; running again with the same manifest loads the finished files and computes only the
+  missing ones, so an interrupted sweep resumes where it stopped and
   its final results are bit-identical to an uninterrupted run (every path's random numbers
   depend on ``(seed, path)`` only, and the engine is bit-identical whatever the chunking).
 * :func:`run_sweep` builds direct-approach grids on it (Askarian & van den Bogert Sec. 5.1 /
@@ -20,10 +21,8 @@ Two layers:
 
 from __future__ import annotations
 
-import json
 import math
 import os
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
@@ -33,10 +32,10 @@ from typing import Any
 
 import numpy as np
 
+from ..checkpoint import MANIFEST, CheckpointStore, Interrupted  # noqa: F401  (MANIFEST: API)
 from ..errors import PostureError, check_positive
 from ..progress import Progress
 
-MANIFEST = "manifest.json"
 FORMAT = "posture_mj.sweep"
 
 
@@ -51,37 +50,6 @@ class Task:
     name: str
     fn: Callable[..., dict[str, Any]]
     kwargs: dict[str, Any] = field(default_factory=dict)
-
-
-def _save_npz(path: Path, arrays: dict[str, Any]) -> None:
-    """Write ``arrays`` to ``path`` atomically (temporary file in the same folder, replace)."""
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".npz", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **{k: np.asarray(v) for k, v in arrays.items()})
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _load_npz(path: Path) -> dict[str, np.ndarray]:
-    with np.load(path, allow_pickle=False) as f:
-        return {k: f[k] for k in f.files}
-
-
-def _check_manifest(directory: Path, manifest: dict[str, Any]) -> None:
-    text = json.dumps({"format": FORMAT, **manifest}, indent=2, sort_keys=True, default=float)
-    path = directory / MANIFEST
-    if path.exists():
-        if json.loads(path.read_text()) != json.loads(text):
-            raise PostureError(
-                f"{directory} holds a different sweep (its {MANIFEST} does not match these "
-                "settings); use another folder or delete it to start afresh")
-        return
-    tmp = directory / f".tmp-{MANIFEST}"
-    tmp.write_text(text + "\n")
-    os.replace(tmp, path)
 
 
 def default_executor(max_workers: int | None = None) -> Executor:
@@ -128,31 +96,26 @@ def run_tasks(
         A task raised; the tasks finished before are saved and a rerun resumes.
     """
     directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
     names = [t.name for t in tasks]
     if len(set(names)) != len(names):
         raise PostureError("sweep task names must be unique")
     bad = [n for n in names if not n or "/" in n or n.startswith(".")]
     if bad:
         raise PostureError(f"sweep task names must be plain file stems, got {bad[:3]}")
-    _check_manifest(directory, manifest)
-    for stale in directory.glob(".tmp-*"):  # left by a process killed while writing
-        stale.unlink(missing_ok=True)
+    # manifest check, stale temporaries of a killed run removed (posture_mj.checkpoint)
+    store = CheckpointStore(directory, manifest, format=FORMAT, what="sweep")
     w = dict(zip(names, weights if weights is not None else [1.0] * len(names), strict=True))
     results: dict[str, dict[str, np.ndarray]] = {}
     todo = []
     for t in tasks:
-        f = directory / f"{t.name}.npz"
-        if f.is_file():
-            try:
-                results[t.name] = _load_npz(f)
-                continue
-            except (OSError, ValueError, EOFError):
-                f.unlink()  # unreadable: compute again
-        todo.append(t)
+        saved = store.load(t.name)  # None: missing or unreadable (deleted), compute again
+        if saved is not None:
+            results[t.name] = saved
+        else:
+            todo.append(t)
     n_loaded = len(results)
-    bar = Progress(sum(w.values()), f"{label} ({len(todo)} of {len(tasks)} chunks to run)",
-                   enabled=progress)
+    bar = Progress(sum(w.values()), f"{label} ({len(todo)} of {len(tasks)} chunks to run, "
+                   f"{n_loaded} restored)", enabled=progress)
     bar.update(sum(w[n] for n in results))
     start = time.perf_counter()
     own = executor is None and bool(todo)
@@ -160,24 +123,30 @@ def run_tasks(
         executor = default_executor(max_workers)
     failure: tuple[str, BaseException] | None = None
     try:
-        futures: dict[Future, Task] = {executor.submit(t.fn, **t.kwargs): t for t in todo}
-        for fut in as_completed(futures):
-            t = futures[fut]
-            try:
-                arrays = fut.result()
-            except BaseException as exc:  # noqa: BLE001  (reported below, after saving others)
-                if failure is None:
-                    failure = (t.name, exc)
-                    for other in futures:
-                        other.cancel()
-                continue
-            _save_npz(directory / f"{t.name}.npz", arrays)
-            results[t.name] = {k: np.asarray(v) for k, v in arrays.items()}
-            bar.update(w[t.name])
-    finally:
-        bar.close()
-        if own:
-            executor.shutdown(wait=True, cancel_futures=True)
+        try:
+            futures: dict[Future, Task] = {executor.submit(t.fn, **t.kwargs): t for t in todo}
+            for fut in as_completed(futures):
+                t = futures[fut]
+                try:
+                    arrays = fut.result()
+                except BaseException as exc:  # noqa: BLE001  (reported below, after saving others)
+                    if failure is None:
+                        failure = (t.name, exc)
+                        for other in futures:
+                            other.cancel()
+                    continue
+                store.save(t.name, arrays)
+                results[t.name] = {k: np.asarray(v) for k, v in arrays.items()}
+                bar.update(w[t.name])
+        finally:
+            bar.close()
+            if own:
+                executor.shutdown(wait=True, cancel_futures=True)
+    except KeyboardInterrupt as exc:
+        if isinstance(exc, Interrupted):
+            raise
+        raise Interrupted(f"{label}: {len(results)} of {len(tasks)} tasks are saved in "
+                          f"{directory}; run again to resume") from None
     if failure is not None:
         name, exc = failure
         raise SweepError(

@@ -340,6 +340,8 @@ def run_protocol(out: Path, proto: Protocol, executor: Any = None,
 def _figures(out: Path, sig, mean, ci, ia, table3) -> list[str]:
     import matplotlib
 
+    from ..checkpoint import save_figure
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -358,7 +360,7 @@ def _figures(out: Path, sig, mean, ci, ia, table3) -> list[str]:
     fig.suptitle("Fig. 3: direct-approach gain estimates against platform perturbation")
     fig.tight_layout()
     f = out / "fig3_direct_approach.png"
-    fig.savefig(f, dpi=110)
+    save_figure(fig, f, dpi=110)  # atomic
     plt.close(fig)
     files.append(f.name)
 
@@ -383,7 +385,7 @@ def _figures(out: Path, sig, mean, ci, ia, table3) -> list[str]:
     ax.legend(fontsize=8)
     fig.tight_layout()
     f = out / "table3_da_vs_ia.png"
-    fig.savefig(f, dpi=110)
+    save_figure(fig, f, dpi=110)  # atomic
     plt.close(fig)
     files.append(f.name)
 
@@ -402,7 +404,7 @@ def _figures(out: Path, sig, mean, ci, ia, table3) -> list[str]:
     axes[0].legend(fontsize=8)
     fig.tight_layout()
     f = out / "tables12_ia_cost_variants.png"
-    fig.savefig(f, dpi=110)
+    save_figure(fig, f, dpi=110)  # atomic
     plt.close(fig)
     files.append(f.name)
     return files

@@ -27,6 +27,10 @@ Measured (all from the simulated trajectories, nothing is copied from the paper)
 * a gamma sweep of the law (38) (k = 2): psi runs (theta(0) = 0.3, psi(0) = -0.25) and theta-only
   runs (psi = 0 stays 0), with the thresholds of condition (42),
   gamma_i* = 1 - omega_i^2 / (c0 g), below which the upright posture is no longer reached.
+
+Checkpointed units (``OUT/.checkpoint``, see :mod:`posture_mj.reproductions`): ``main``,
+``eq10_reference``, ``variant_*``, ``dt_fine`` (full run) and ``gamma_sweep`` (one batch of all
+its runs, reduced to the amplitudes the analysis uses).
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ import numpy as np
 
 from .. import units
 from ..analytic import torso as ref
+from ..checkpoint import CheckpointStore, save_figure
 from ..engine import simulate
 from ..models import load_model
 from ..perturbations import CHOW_G0, WalkingBase
@@ -148,7 +153,26 @@ def _strip(d: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in d.items() if k != "_series"}
 
 
-def _gamma_sweep(duration: float, quick: bool) -> dict[str, Any]:
+def _gamma_runs(model, duration: float, x0: np.ndarray, gammas: np.ndarray
+                ) -> dict[str, np.ndarray]:
+    """All runs of the gamma sweep (one batch, path i: ``gammas[i]``, ``x0[i]``), reduced to
+    what the analysis needs: max |theta|, |psi| over the last second and over the second before
+    half time, and the final angles.  One batch: the engine's per-step cost is shared by all
+    paths, so chunks would cost more than they could save (2.6 s per extra chunk, full run)."""
+    traj = simulate(model, "onoff_pd", duration=duration, dt=DT, n_paths=gammas.size,
+                    perturbation=WalkingBase(lateral=False), initial_state=x0,
+                    sample_rate=SAMPLE_RATE, progress=False, fall_angle=False,
+                    controller_params={"omega1": OMEGA1, "omega2": OMEGA2, "k": 2.0,
+                                       "g0": CHOW_G0, "gamma": gammas})
+    t = traj.time
+    last = t >= t[-1] - 1.0
+    mid = (t >= t[-1] / 2 - 1.0) & (t < t[-1] / 2)
+    ang = traj.state[:, :, :2]  # theta, psi
+    return {"max_last": np.abs(ang[:, last]).max(axis=1),
+            "max_mid": np.abs(ang[:, mid]).max(axis=1), "final": ang[:, -1]}
+
+
+def _gamma_sweep(duration: float, quick: bool, ckpt: CheckpointStore) -> dict[str, Any]:
     model = load_model("torso", self_rotation=False)
     d = model.derived
     c0g = d["c0"] * d["g"]
@@ -164,22 +188,15 @@ def _gamma_sweep(duration: float, quick: bool) -> dict[str, Any]:
                               4))
     gammas = np.r_[g_psi, g_th]
     x0 = np.r_[np.tile(X0, (g_psi.size, 1)), np.tile([0.3, 0.0, 0.0, 0.0], (g_th.size, 1))]
-    traj = simulate(model, "onoff_pd", duration=duration, dt=DT, n_paths=gammas.size,
-                    perturbation=WalkingBase(lateral=False), initial_state=x0,
-                    sample_rate=SAMPLE_RATE, progress=False, fall_angle=False,
-                    controller_params={"omega1": OMEGA1, "omega2": OMEGA2, "k": 2.0,
-                                       "g0": CHOW_G0, "gamma": gammas})
-    t = traj.time
-    last = t >= t[-1] - 1.0
-    mid = (t >= t[-1] / 2 - 1.0) & (t < t[-1] / 2)
+    runs = ckpt.cached("gamma_sweep", _gamma_runs, model, duration, x0, gammas)
+    max_last, max_mid, final = runs["max_last"], runs["max_mid"], runs["final"]
     out: dict[str, Any] = {"k": 2.0, "duration_s": duration,
                            "threshold_predicted_eq42": pred, "decayed_if_residual_below": DECAYED}
     for name, col, sl in (("psi", 1, slice(0, g_psi.size)),
                           ("theta", 0, slice(g_psi.size, gammas.size))):
-        ang = traj.state[sl, :, col]
         x_init = abs(x0[sl][0, col])
-        residual = np.abs(ang[:, last]).max(axis=1) / x_init
-        residual_mid = np.abs(ang[:, mid]).max(axis=1) / x_init
+        residual = max_last[sl, col] / x_init
+        residual_mid = max_mid[sl, col] / x_init
         decayed = residual < DECAYED
         g = gammas[sl]
         # measured threshold: between the largest gamma that did not decay and the smallest
@@ -193,7 +210,7 @@ def _gamma_sweep(duration: float, quick: bool) -> dict[str, Any]:
             "decayed": decayed.tolist(),
             "threshold_measured_between": [float(not_decayed.max()) if not_decayed.size
                                            else None, float(above.min()) if above.size else None],
-            "lean_at_lowest_gamma_rad": float(ang[0, -1]),
+            "lean_at_lowest_gamma_rad": float(final[sl][0, col]),
         }
     out["_series"] = {"gamma_psi": g_psi, "gamma_theta": g_th,
                       "res_psi": out["psi"]["residual_relative"],
@@ -211,7 +228,7 @@ def _figures(out: Path, main: dict[int, dict], sweep: dict) -> list[str]:
 
     def save(fig, name):
         fig.tight_layout()
-        fig.savefig(out / name, dpi=110)
+        save_figure(fig, out / name, dpi=110)  # atomic
         plt.close(fig)
         files.append(name)
 
@@ -261,25 +278,35 @@ def _figures(out: Path, main: dict[int, dict], sweep: dict) -> list[str]:
     return files
 
 
-@register("chow")
-def run(out: Path, quick: bool) -> dict[str, Any]:
-    """Run the reproduction; write figures under ``out`` and return the results."""
+def _reference(x0, duration, p, law, base, every) -> dict[str, np.ndarray]:
+    xs = ref.simulate_closed_loop(
+        x0, duration, DT, p, law,
+        gdd=lambda t: base.paper_accelerations(np.array([t]))["gdd"][0],
+        hdd=lambda t: 0.0, record_every=every)
+    return {"x": xs}
+
+
+@register("chow", checkpoint=True)
+def run(out: Path, quick: bool, ckpt: CheckpointStore | None = None) -> dict[str, Any]:
+    """Run the reproduction; write figures under ``out`` and return the results.
+
+    Each simulation (the gamma sweep: one batch) is one unit of ``ckpt`` (None: nothing is
+    saved): a resumed run loads the finished ones."""
+    ckpt = ckpt if ckpt is not None else CheckpointStore(None, {})
     start = time.perf_counter()
     duration = 10.0 if quick else 20.0
     model = load_model("torso", self_rotation=False)
     d = model.derived
     base = WalkingBase(lateral=False)
-    traj = _run(model, base, duration, DT)
+    traj = ckpt.trajectory("main", _run, model, base, duration, DT)
     main = {k: _analyse(traj, model, k, i) for i, k in enumerate(KS)}
 
     # the same closed loop from the paper's eq (10), integrated with MuJoCo's scheme
     p = ref.TorsoParameters.from_derived(d)
     every = round(1.0 / (SAMPLE_RATE * DT))
     law = _law(model, np.array(KS))
-    xs = ref.simulate_closed_loop(
-        np.tile(X0, (len(KS), 1)), duration, DT, p, law,
-        gdd=lambda t: base.paper_accelerations(np.array([t]))["gdd"][0],
-        hdd=lambda t: 0.0, record_every=every)
+    xs = ckpt.cached("eq10_reference", _reference, np.tile(X0, (len(KS), 1)), duration, p, law,
+                     base, every)["x"]
     got = traj.state.transpose(1, 0, 2)
     reference = {"max_abs_angle_difference_rad": float(np.abs(got[:, :, :2] - xs[:, :, :2]).max()),
                  "max_abs_rate_difference_rad_s": float(np.abs(got[:, :, 2:] - xs[:, :, 2:]).max())}
@@ -290,7 +317,7 @@ def run(out: Path, quick: bool) -> dict[str, Any]:
         ("with_self_rotation_eq8", load_model("torso"), base),
         ("ellipsoidal", load_model("torso", self_rotation=False, shape="ellipsoidal"), base),
     ):
-        vt = _run(vmodel, vbase, duration, DT)
+        vt = ckpt.trajectory(f"variant_{name}", _run, vmodel, vbase, duration, DT)
         variants[name] = {f"k={k:g}": _strip(_analyse(vt, vmodel, k, i))
                           for i, k in enumerate(KS)}
         if vmodel.coordinates.n == 3:
@@ -298,7 +325,7 @@ def run(out: Path, quick: bool) -> dict[str, Any]:
 
     convergence = None
     if not quick:
-        fine = _run(model, base, duration, DT / 10)
+        fine = ckpt.trajectory("dt_fine", _run, model, base, duration, DT / 10)
         fa = {k: _strip(_analyse(fine, model, k, i)) for i, k in enumerate(KS)}
         convergence = {
             "dt_fine_s": DT / 10,
@@ -312,7 +339,7 @@ def run(out: Path, quick: bool) -> dict[str, Any]:
                 np.abs(fine.state[:, :, :2] - traj.state[:, :, :2]).max()),
         }
 
-    sweep = _gamma_sweep(duration, quick)
+    sweep = _gamma_sweep(duration, quick, ckpt)
     figures = _figures(out, main, sweep)
     k0, k2 = main[0.0], main[2.0]
     results = {

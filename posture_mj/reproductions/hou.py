@@ -21,6 +21,9 @@
 
 The paper integrates the reduced ODE with ode45 (rtol 1e-3) and does not print its durations;
 we use 15 s (10 s with ``--quick``) at the model's dt = 1 ms.
+
+Every simulation is a checkpointed unit (``OUT/.checkpoint``, see :mod:`posture_mj.reproductions`),
+named after its figure and parameters (``fig8_kp300_kd100``, ``fig9_bisection_delay_0.150``).
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from ..analytic import stance3d as ref
+from ..checkpoint import CheckpointStore, save_figure
 from ..controllers import Delayed, SimState, make
 from ..dynamics import DynamicsProbe
 from ..engine import simulate
@@ -45,7 +49,7 @@ LOST_ANGLE = 30 * DEG
 
 def _plot(path: Path, fig) -> str:
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)  # atomic
     import matplotlib.pyplot as plt
 
     plt.close(fig)
@@ -124,15 +128,24 @@ def stance_lost(traj) -> bool:
     return bool(np.abs(q[-third:, [0, 2]]).max() > np.abs(q[:third, [0, 2]]).max())
 
 
-def critical_delay(model, x0, duration, lo=0.0, hi=0.6, tol=0.002) -> tuple[float, int]:
-    """Bisection for the smallest delay (s) at which :func:`stance_lost`; returns (delay, runs)."""
+def critical_delay(model, x0, duration, lo=0.0, hi=0.6, tol=0.002,
+                   ckpt: CheckpointStore | None = None) -> tuple[float, int]:
+    """Bisection for the smallest delay (s) at which :func:`stance_lost`; returns (delay, runs).
+
+    Each run is a unit of ``ckpt`` named by its delay (a resumed bisection takes the same
+    steps and loads the runs it has)."""
+    ckpt = ckpt if ckpt is not None else CheckpointStore(None, {})
     runs = 0
+
+    def simulate_delayed(delay: float):
+        return _run(model, Delayed(make("manifold_pd", model), delay), x0, duration, rate=50.0)
 
     def lost(delay: float) -> bool:
         nonlocal runs
         runs += 1
-        ctrl = Delayed(make("manifold_pd", model), round(delay, 3))
-        return stance_lost(_run(model, ctrl, x0, duration, rate=50.0))
+        delay = round(delay, 3)
+        return stance_lost(ckpt.trajectory(f"fig9_bisection_delay_{delay:.3f}",
+                                           simulate_delayed, delay))
 
     while not lost(hi):
         hi *= 2
@@ -147,13 +160,18 @@ def critical_delay(model, x0, duration, lo=0.0, hi=0.6, tol=0.002) -> tuple[floa
     return hi, runs
 
 
-@register("hou")
-def run(out: Path, quick: bool) -> dict[str, Any]:
+@register("hou", checkpoint=True)
+def run(out: Path, quick: bool, ckpt: CheckpointStore | None = None) -> dict[str, Any]:
+    """Run the reproduction; write figures under ``out`` and return the results.
+
+    Each simulation is one unit of ``ckpt`` (None: nothing is saved): a resumed run loads the
+    finished ones."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    ckpt = ckpt if ckpt is not None else CheckpointStore(None, {})
     start = time.perf_counter()
     model = load_model("stance3d")
     g = stance_geometry(model)
@@ -164,8 +182,10 @@ def run(out: Path, quick: bool) -> dict[str, Any]:
     results: dict[str, Any] = {"duration_s": duration, "dt_s": model.default_dt}
 
     # ---- Figs 6/7: with and without disturbance --------------------------------------------
-    clean = _run(model, "manifold_pd", x0, duration)
-    disturbed = _run(model, make("manifold_pd", model, disturbance_amplitude=2.0), x0, duration)
+    clean = ckpt.trajectory("fig6_clean", _run, model, "manifold_pd", x0, duration)
+    disturbed = ckpt.trajectory("fig6_disturbed", _run, model,
+                                make("manifold_pd", model, disturbance_amplitude=2.0), x0,
+                                duration)
     fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
     fig7, axes7 = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
     for ax, ax7, traj, label in ((axes[0], axes7[0], clean, "no disturbance"),
@@ -197,7 +217,9 @@ def run(out: Path, quick: bool) -> dict[str, Any]:
     }
 
     # ---- constraint force: manifold_pd vs joint PD -----------------------------------------
-    joint = _run(model, make("joint_pd", model, joints=["alpha_l", "beta_bar_l"]), x0, duration)
+    joint = ckpt.trajectory("joint_pd", _run, model,
+                            make("joint_pd", model, joints=["alpha_l", "beta_bar_l"]), x0,
+                            duration)
     f_pd, f_joint = weld_force_peak(model, clean), weld_force_peak(model, joint)
     results["constraint_force"] = {"manifold_pd_max_N": f_pd, "joint_pd_max_N": f_joint,
                                    "ratio": f_pd / f_joint}
@@ -207,7 +229,8 @@ def run(out: Path, quick: bool) -> dict[str, Any]:
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     fig8 = {}
     for kp, kd in gains:
-        traj = _run(model, make("manifold_pd", model, kp=kp, kd=kd), x0, duration)
+        traj = ckpt.trajectory(f"fig8_kp{kp}_kd{kd}", _run, model,
+                               make("manifold_pd", model, kp=kp, kd=kd), x0, duration)
         a, b = traj.column("alpha_l")[0], traj.column("beta_bar_l")[0]
         axes[0].plot(traj.time, a / DEG, label=f"kp={kp}, kd={kd}")
         axes[1].plot(traj.time, b / DEG, label=f"kp={kp}, kd={kd}")
@@ -226,13 +249,13 @@ def run(out: Path, quick: bool) -> dict[str, Any]:
     results["fig8"] = fig8
 
     # ---- Fig 9: delays --------------------------------------------------------------------
-    crit, runs = critical_delay(model, x0, duration)
+    crit, runs = critical_delay(model, x0, duration, ckpt=ckpt)
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     shown = [0.0, round(0.25 * crit, 3), round(0.75 * crit, 3), round(1.1 * crit, 3)]
     fig9 = {}
     for delay in shown:
         ctrl = Delayed(make("manifold_pd", model), delay) if delay else "manifold_pd"
-        traj = _run(model, ctrl, x0, duration)
+        traj = ckpt.trajectory(f"fig9_shown_delay_{delay:.3f}", _run, model, ctrl, x0, duration)
         axes[0].plot(traj.time, traj.column("alpha_l")[0] / DEG, label=f"delay {delay:.3f} s")
         axes[1].plot(traj.time, traj.column("beta_bar_l")[0] / DEG, label=f"delay {delay:.3f} s")
         fig9[f"{delay:.3f}"] = {"lost": stance_lost(traj)}
@@ -249,9 +272,10 @@ def run(out: Path, quick: bool) -> dict[str, Any]:
     # ---- Fig 10: free falls ---------------------------------------------------------------
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
     fig10 = {}
-    for ax, (a0, b0), label in ((axes[0], (5.0, 0.0), "alpha_l(0) = 5 deg"),
-                                (axes[1], (0.0, 5.0), "beta_bar_l(0) = 5 deg")):
-        traj = _run(model, "passive", _initial(g, a0, b0), 0.8, rate=500.0)
+    for ax, (a0, b0), label, unit in (
+            (axes[0], (5.0, 0.0), "alpha_l(0) = 5 deg", "fig10_free_fall_alpha"),
+            (axes[1], (0.0, 5.0), "beta_bar_l(0) = 5 deg", "fig10_free_fall_beta")):
+        traj = ckpt.trajectory(unit, _run, model, "passive", _initial(g, a0, b0), 0.8, rate=500.0)
         a, b = traj.column("alpha_l")[0], traj.column("beta_bar_l")[0]
         ax.plot(traj.time, a / DEG, label="alpha_l")
         ax.plot(traj.time, b / DEG, label="beta_bar_l")
