@@ -175,11 +175,15 @@ class ManifoldPD(Controller):
         self._fb_gain = np.hstack([-self.kp, -self.kd])  # on [p1, p1dot]
         self._fb_rows = self._fb_gain.tolist()
         self._fb_terms = nonzero_columns(self._fb_gain)
+        self._free_qpos_list = [int(j) for j in self._free_qpos]
+        self._free_dofs_list = [int(j) for j in self._free_dofs]
         self._gravcomp_model: mujoco.MjModel | None = None
-        self._serial_data: mujoco.MjData | None = None
+        self._serial_data: tuple[Any, ...] | None = None
         self._pool: tuple[Any, dict[str, np.ndarray]] | None = None
-        self._base_act = model.base.actuator_ids
+        self._has_base = len(model.base.actuator_ids) > 0
+        self._base_act = columns(model.base.actuator_ids)
         self._base_scale = model.base.scale
+        self._unit_base_scale = bool(np.all(np.asarray(self._base_scale) == 1.0))
 
     def phases(self, paths: np.ndarray) -> np.ndarray:
         """Disturbance phases ``(n_paths, 2)``: Gaussian, variance ``disturbance_phase_var``."""
@@ -259,8 +263,10 @@ class ManifoldPD(Controller):
         (``tests/test_stance3d.py``).
         """
         acc = None
-        if len(self._base_act) and state.base_acc is not None:
-            acc = np.asarray(state.base_acc) * self._base_scale
+        if self._has_base and state.base_acc is not None:
+            acc = np.asarray(state.base_acc)
+            if not self._unit_base_scale:
+                acc = acc * self._base_scale
         w = self.disturbance(t, state.paths) if self.disturbance_amplitude else None
         if state.qpos.shape[0] <= SERIAL_PATHS:
             return self._serial(state, acc, w)
@@ -273,8 +279,7 @@ class ManifoldPD(Controller):
                 if body.name != "world":
                     body.gravcomp = 1.0
             gm = spec.compile()
-            src = self.model.mjmodel
-            gm.opt.timestep = src.opt.timestep
+            gm.opt.timestep = self.model.mjmodel.opt.timestep
             self._gravcomp_model = gm
         return self._gravcomp_model
 
@@ -282,33 +287,36 @@ class ManifoldPD(Controller):
                 w: np.ndarray | None) -> np.ndarray:
         m = self._scratch_model()
         if self._serial_data is None:
-            self._serial_data = mujoco.MjData(m)
-        d = self._serial_data
-        qpos, qvel, warm, ctrl = d.qpos, d.qvel, d.qacc_warmstart, d.ctrl
-        applied, grav, cons = d.qfrc_applied, d.qfrc_gravcomp, d.qfrc_constraint
+            d = mujoco.MjData(m)
+            # views into d (valid while d lives; fetching them costs more than the math)
+            self._serial_data = (d, d.qpos, d.qvel, d.qacc_warmstart, d.ctrl, d.qfrc_applied,
+                                 d.qfrc_gravcomp, d.qfrc_constraint)
+        d, qpos, qvel, warm, ctrl, applied, grav, cons = self._serial_data
         o, hf, vel = self._out_cols, self._hf_cols, int(mujoco.mjtStage.mjSTAGE_VEL)
-        ctrl[:] = 0.0
-        applied[:] = 0.0
+        fq, fd = self._free_qpos_list, self._free_dofs_list
+        rows, terms = self._fb_rows, self._fb_terms
         n = state.qpos.shape[0]
         tau = np.empty((n, self.n_controls))
+        if acc is None:
+            ctrl[:] = 0.0  # no base acceleration given (the only controls set here)
         for i in range(n):
-            x = [float(c[i]) for c in self._feedback_columns(state)]
-            fb = combine_row(self._fb_rows, x, self._fb_terms)
+            q_i, v_i = state.qpos[i], state.qvel[i]
+            qs, vs = q_i.tolist(), v_i.tolist()
+            fb = combine_row(rows, [qs[j] for j in fq] + [vs[j] for j in fd], terms)
             if w is not None:
                 fb = [f + wi for f, wi in zip(fb, w[i], strict=True)]
-            qpos[:] = state.qpos[i]
-            qvel[:] = state.qvel[i]
+            qpos[:] = q_i
+            qvel[:] = v_i
             warm[:] = 0.0  # each path's solve independent of the previous path
             if acc is not None:
                 ctrl[self._base_act] = acc[i]
-            applied[hf] = fb
+            applied[hf] = fb  # the only non-zero entries (reset below)
             mujoco.mj_forward(m, d)
             ti = grav[o] + applied[o] + cons[o]
             for _ in range(1, self.iterations):  # again with the corrected torque
-                applied[o] = ti - grav[o]
-                warm[:] = 0.0
+                applied[o] = ti - grav[o]  # (mj_forward leaves qacc_warmstart at zero)
                 mujoco.mj_forwardSkip(m, d, vel, 1)
-                ti = ti + cons[o]
+                ti += cons[o]
             tau[i] = ti
             applied[o] = 0.0
         return tau
@@ -341,10 +349,9 @@ class ManifoldPD(Controller):
         b.forward()
         tau = grav[:, o] + applied[:, o] + cons[:, o]
         for _ in range(1, self.iterations):
-            applied[:, o] = tau - grav[:, o]
-            warm[:] = 0.0
+            applied[:, o] = tau - grav[:, o]  # (forward leaves qacc_warmstart at zero)
             b.forward()
-            tau = tau + cons[:, o]
+            tau += cons[:, o]
         return tau
 
     def __call__(self, t: float, state: SimState) -> np.ndarray:

@@ -233,11 +233,15 @@ def _peak_rss(n_paths: int, duration: float) -> tuple[float, float]:
     import subprocess
     import sys
 
+    # VmHWM, the high-water mark of this process's own memory: Linux keeps ru_maxrss across
+    # exec, so it would report the (larger) parent this child was forked from
     code = (
         "import resource, posture_mj as pm;"
+        "peak_kib = lambda: next((float(l.split()[1]) for l in open('/proc/self/status')"
+        " if l.startswith('VmHWM:')), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss);"
         f"t = pm.simulate('dip_platform', duration={duration}, n_paths={n_paths}, seed=1,"
         " perturbation=pm.perturbations.WhiteNoise(0.4), progress=False);"
-        "peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss;"
+        "peak = peak_kib();"
         "rec = sum(getattr(t, k).nbytes for k in ('qpos','qvel','ctrl','base_acc','base_pos',"
         "'state','forces'));"
         "print(peak, rec)"

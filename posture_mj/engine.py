@@ -314,6 +314,7 @@ def simulate(
     add = np.zeros((block, n_rows, nu))
     acc = np.zeros((block, n, base.n))
     held = np.zeros((n_rows, nu))
+    held_flat = held.reshape(-1)
     add4, held3 = add.reshape(block, nsim, replicas, nu), held.reshape(nsim, replicas, nu)
     state = SimState(t=0.0, qpos=qpos[:n], qvel=qvel[:n], batch=batch, paths=path_ids)
     bar = Progress(n_steps, f"simulate {model.name} x{n}", enabled=progress)
@@ -328,12 +329,23 @@ def simulate(
     end_time = np.full(n, n_steps * dt)  # when each path was seen to fall or diverge
     kept_sample = np.zeros(n, bool)  # the sample at end_time recorded (state, no control)
     angle_cols = [coords.state_names.index(c) for c in coords.coordinate_names]
+    angle_joints = columns(coords.qpos_ids)
+    angle_gain = float(np.abs(coords.matrix).sum(axis=1).max())
 
     def watch(step: int) -> None:
         """Stop paths whose state is non-finite or huge (MuJoCo's automatic reset is off) or,
         with ``fall_angle``, whose paper angles passed it: their replica is parked at home with
         zero controls; records end at the failing sample (a fall's sample is kept)."""
         rows_q, rows_v = qpos[:n], qvel[:n]
+        # fast path (no path ends): all states finite and below HUGE, and a bound on every
+        # paper angle, (max row sum of |P|) * max |joint angle|, below fall_angle
+        if stop is None and (rows_q.max() < HUGE and rows_q.min() > -HUGE
+                             and rows_v.max() < HUGE and rows_v.min() > -HUGE):
+            if fall_angle is None:
+                return
+            joints = rows_q[:, angle_joints]
+            if angle_gain * max(joints.max(), -joints.min()) * (1 + 1e-9) < fall_angle:
+                return
         bad = ~(np.isfinite(rows_q).all(1) & np.isfinite(rows_v).all(1)
                 & (np.abs(rows_q) < HUGE).all(1) & (np.abs(rows_v) < HUGE).all(1)) & ~dead[:n]
         fell = np.zeros(n, bool)
@@ -445,7 +457,7 @@ def simulate(
                 step = start + j
                 sample = step % sample_every == 0
                 control = step % ctrl_every == 0
-                if sample or control:
+                if replicas > 1 and (sample or control):
                     refresh()
                 if sample:
                     s = step // sample_every
@@ -459,8 +471,7 @@ def simulate(
                     held[:n, joint_cols] = u
                     if any_dead:
                         held[dead] = 0.0
-                    flat = held.reshape(-1)
-                    if not np.dot(flat, flat) < HUGE * HUGE:  # NaN, inf or huge (one call)
+                    if not np.dot(held_flat, held_flat) < HUGE * HUGE:  # NaN, inf, huge
                         check_controls(step)
                 if sample:
                     np.add(held[:n], add[j, :n], out=rec_ctrl[:, s])

@@ -47,7 +47,8 @@ def choose_replicas(model: Any, n_paths: int, n_threads: int) -> int:
 def skip_absent_stages(m: mujoco.MjModel) -> int:
     """Disable the pipeline stages ``m`` has nothing for; returns the flags added.
 
-    Springs and dampers (no joint stiffness, damping or tendons) and the constraint stage (no
+    Springs and dampers (no joint stiffness, damping or tendons, and no gravity compensation or
+    fluid forces, which MuJoCo computes in the same stage) and the constraint stage (no
     equality, limit, friction loss, contact or pair) then cost nothing: about 8% of a DIP
     step.  A disabled stage with nothing to compute changes no number, so trajectories are
     bit-identical to the unmodified model (``tests/test_engine.py``); a model with any such
@@ -55,9 +56,12 @@ def skip_absent_stages(m: mujoco.MjModel) -> int:
     """
     d = mujoco.mjtDisableBit
     flags = 0
-    if m.ntendon == 0 and not m.jnt_stiffness.any():
+    # MuJoCo's passive stage also computes gravity compensation and fluid forces, and skips
+    # all of it when springs and dampers are both disabled: keep it for such models
+    other_passive = m.ngravcomp or m.opt.density > 0 or m.opt.viscosity > 0
+    if not other_passive and m.ntendon == 0 and not m.jnt_stiffness.any():
         flags |= int(d.mjDSBL_SPRING)
-    if m.ntendon == 0 and not m.dof_damping.any():
+    if not other_passive and m.ntendon == 0 and not m.dof_damping.any():
         flags |= int(d.mjDSBL_DAMPER)
     contacts = m.npair or bool(((m.geom_contype | m.geom_conaffinity) != 0).any())
     if (m.neq == 0 and m.ntendon == 0 and not m.jnt_limited.any()

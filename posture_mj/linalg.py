@@ -81,10 +81,13 @@ def combine_row(rows: list[list[float]], x: list[float], nonzero: list[int]) -> 
     order, hence the same bits, without numpy's per-call cost."""
     if not nonzero:
         return [0.0] * len(rows)
-    k0 = nonzero[0]
-    out = [r[k0] * x[k0] for r in rows]
-    for k in nonzero[1:]:
-        out = [y + r[k] * x[k] for y, r in zip(out, rows, strict=True)]
+    k0, rest = nonzero[0], nonzero[1:]
+    out = []
+    for r in rows:  # per row the same sequence as combine_columns's per column
+        y = r[k0] * x[k0]
+        for k in rest:
+            y = y + r[k] * x[k]
+        out.append(y)
     return out
 
 

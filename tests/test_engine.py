@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import re
 
 import mujoco
@@ -230,6 +231,27 @@ def test_engine_steps_are_plain_mj_step_on_the_model(name):
             mujoco.mj_step(m, d)
             assert np.array_equal(d.qpos, tr.qpos[p, k + 1]), (p, k)
             assert np.array_equal(d.qvel, tr.qvel[p, k + 1]), (p, k)
+
+
+def test_skipped_stages_are_only_those_with_nothing_to_compute():
+    from posture_mj.layout import skip_absent_stages
+
+    d = mujoco.mjtDisableBit
+    dip = copy.copy(pm.load_model("dip_platform").mjmodel)
+    added = skip_absent_stages(dip)
+    assert added == int(d.mjDSBL_SPRING | d.mjDSBL_DAMPER | d.mjDSBL_CONSTRAINT)
+    stance = pm.load_model("stance3d")
+    weld = copy.copy(stance.mjmodel)
+    assert not skip_absent_stages(weld) & int(d.mjDSBL_CONSTRAINT)  # the closing weld
+    spec = stance.spec()
+    for body in spec.bodies:
+        if body.name != "world":
+            body.gravcomp = 1.0
+    # MuJoCo computes gravity compensation in the spring-damper stage: it must stay
+    assert skip_absent_stages(spec.compile()) == 0
+    damped = pm.load_model("dip_platform").spec()
+    damped.joints[1].damping = [0.5, 0.0, 0.0]
+    assert not skip_absent_stages(damped.compile()) & int(d.mjDSBL_DAMPER)
 
 
 @pytest.mark.parametrize("controller", ["state_feedback", "passive"])
