@@ -450,7 +450,10 @@ def simulate(
                 add[:nb, :n, base_cols] = base.controls(acc[:nb])
             if noise_b is not None:
                 xi = ctrl_streams.standard_normal(nb, noise_b.shape[1])
-                add[:nb, :n, joint_cols] += apply_matrix(xi, noise_b)
+                if isinstance(joint_cols, slice):  # straight into the (zeroed) joint columns
+                    apply_matrix(xi, noise_b, out=add[:nb, :n, joint_cols])
+                else:
+                    add[:nb, :n, joint_cols] = apply_matrix(xi, noise_b)
             if any_dead:
                 add[:nb, dead] = 0.0
             for j in range(0, nb, seg):
