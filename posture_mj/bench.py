@@ -8,7 +8,8 @@ Cases (DIP on a platform, ``state_feedback`` with K of (C-1), sigma_w = 0.4, sig
 
 (a) ``raw_mujoco``: open-loop MuJoCo stepping of the single model in C (``mujoco.rollout``),
     the floor of per-model stepping; ``raw_batch`` the same for N models in one
-    ``mujoco.batch.Batch`` on all threads;
+    ``mujoco.batch.Batch`` on all threads; ``raw_layout`` the engine's own layout (paths as
+    replicas) stepped open loop, the floor of the engine's physics;
 (b) ``engine``: :func:`posture_mj.simulate` with N paths, control at the physics rate and at
     1 kHz (noise always per physics step);
 (c) ``naive_python``: a per-path Python loop of ``mj_step`` with numpy feedback and noise, as a
@@ -74,6 +75,28 @@ def _raw_mujoco(model, n_steps: int) -> Callable[[], None]:
 
 def _raw_batch(model, n_paths: int, n_steps: int, n_threads: int) -> Callable[[], None]:
     b = mujoco.batch.Batch(model.mjmodel, nsim=n_paths, nthread=n_threads)
+    b.reset()
+
+    def run() -> None:
+        for _ in range(n_steps):
+            b.step()
+
+    return run
+
+
+def _raw_layout(model, n_paths: int, n_steps: int, n_threads: int) -> Callable[[], None]:
+    """Open-loop stepping of the engine's own layout (paths as replicas in few MjModels, the
+    stages it skips skipped): the floor of the engine's physics, without control or noise."""
+    import copy
+
+    from .layout import choose_replicas, replicated_model, skip_absent_stages
+
+    r = choose_replicas(model, n_paths, n_threads)
+    m = copy.copy(replicated_model(model, r))
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+    skip_absent_stages(m)
+    nsim = -(-n_paths // r)
+    b = mujoco.batch.Batch(m, nsim=nsim, nthread=min(n_threads, nsim))
     b.reset()
 
     def run() -> None:
@@ -279,6 +302,8 @@ def run_benchmarks(quick: bool = False, json_path: str | None = None,
         ("(a) raw_mujoco (1 model, C loop)", _raw_mujoco(model, raw_steps), raw_steps),
         (f"    raw_batch (N={n_paths} MjData, {threads} threads, open loop)",
          _raw_batch(model, n_paths, steps, threads), steps * n_paths),
+        (f"    raw_layout (N={n_paths} as the engine packs them, open loop)",
+         _raw_layout(model, n_paths, steps, threads), steps * n_paths),
         (f"(b) engine (N={n_paths}, control at physics rate)",
          _engine(model, n_paths, steps, threads, None), steps * n_paths),
         (f"(b) engine (N={n_paths}, control at 1 kHz)",
@@ -311,7 +336,11 @@ def run_benchmarks(quick: bool = False, json_path: str | None = None,
         us = 1e6 * t / work
         results["cases"][name.strip()] = {"us_per_path_step": us, "path_steps": work}
         echo(f"  {name:56s} {us:9.3f}")
-    c = {k.split(" ")[1]: v["us_per_path_step"] for k, v in results["cases"].items()
+    def label(case: str) -> str:  # "(b) engine (N=...)" -> "engine", "raw_batch (...)" -> ...
+        words = case.split()
+        return words[1] if words[0].startswith("(") else words[0]
+
+    c = {label(k): v["us_per_path_step"] for k, v in results["cases"].items()
          if "1 kHz" not in k and "closed_form" not in k}
     c["engine_1k"] = results["cases"][f"(b) engine (N={n_paths}, control at 1 kHz)"][
         "us_per_path_step"]
@@ -319,6 +348,7 @@ def run_benchmarks(quick: bool = False, json_path: str | None = None,
         "us_per_path_step"]
     ratios = {
         "engine / raw_mujoco": c["engine"] / c["raw_mujoco"],
+        "engine / raw_layout": c["engine"] / c["raw_layout"],
         "naive_python / engine": c["naive_python"] / c["engine"],
         "engine / numpy_em(solve)": c["engine"] / c["numpy_em"],
         "engine / numpy_em(closed_form)": c["engine"] / c["numpy_cf"],
