@@ -268,8 +268,8 @@ class ManifoldPD(Controller):
             if not self._unit_base_scale:
                 acc = acc * self._base_scale
         w = self.disturbance(t, state.paths) if self.disturbance_amplitude else None
-        if state.qpos.shape[0] <= SERIAL_PATHS:
-            return self._serial(state, acc, w)
+        if state.qpos.shape[0] <= SERIAL_PATHS and isinstance(self._out_cols, slice):
+            return self._serial(state, acc, w)  # (its views need consecutive output dofs)
         return self._batched(state, acc, w)
 
     def _scratch_model(self) -> mujoco.MjModel:
@@ -288,11 +288,14 @@ class ManifoldPD(Controller):
         m = self._scratch_model()
         if self._serial_data is None:
             d = mujoco.MjData(m)
-            # views into d (valid while d lives; fetching them costs more than the math)
-            self._serial_data = (d, d.qpos, d.qvel, d.qacc_warmstart, d.ctrl, d.qfrc_applied,
-                                 d.qfrc_gravcomp, d.qfrc_constraint)
-        d, qpos, qvel, warm, ctrl, applied, grav, cons = self._serial_data
-        o, hf, vel = self._out_cols, self._hf_cols, int(mujoco.mjtStage.mjSTAGE_VEL)
+            o = self._out_cols
+            # views into d, made once (valid while d lives; making them costs more than the
+            # arithmetic); qacc_warmstart stays zero (mj_forward does not write it), so every
+            # path's solve starts alike
+            self._serial_data = (d, d.qpos, d.qvel, d.ctrl, d.qfrc_applied, d.qfrc_applied[o],
+                                 d.qfrc_gravcomp[o], d.qfrc_constraint[o])
+        d, qpos, qvel, ctrl, applied, applied_o, grav_o, cons_o = self._serial_data
+        hf, vel = self._hf_cols, int(mujoco.mjtStage.mjSTAGE_VEL)
         fq, fd = self._free_qpos_list, self._free_dofs_list
         rows, terms = self._fb_rows, self._fb_terms
         n = state.qpos.shape[0]
@@ -307,18 +310,17 @@ class ManifoldPD(Controller):
                 fb = [f + wi for f, wi in zip(fb, w[i], strict=True)]
             qpos[:] = q_i
             qvel[:] = v_i
-            warm[:] = 0.0  # each path's solve independent of the previous path
             if acc is not None:
                 ctrl[self._base_act] = acc[i]
             applied[hf] = fb  # the only non-zero entries (reset below)
             mujoco.mj_forward(m, d)
-            ti = grav[o] + applied[o] + cons[o]
+            ti = grav_o + applied_o + cons_o
             for _ in range(1, self.iterations):  # again with the corrected torque
-                applied[o] = ti - grav[o]  # (mj_forward leaves qacc_warmstart at zero)
+                np.subtract(ti, grav_o, out=applied_o)
                 mujoco.mj_forwardSkip(m, d, vel, 1)
-                ti += cons[o]
+                ti += cons_o
             tau[i] = ti
-            applied[o] = 0.0
+            applied_o[:] = 0.0
         return tau
 
     def _batched(self, state: SimState, acc: np.ndarray | None,
