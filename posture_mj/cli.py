@@ -127,6 +127,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(f"{summary['model']}: {summary['n_paths']} paths x {summary['duration']:g} s in "
               f"{summary['wall_time_s']:.1f} s ({summary['us_per_path_step']:.2f} us/path-step)")
         print(f"  peak |value|: {peaks}")
+        if summary["ended_early"]:
+            kinds = ", ".join(f"{k}: {v}" for k, v in summary["ended_early"].items())
+            print(f"  ended early: {summary['n_paths'] - summary['n_completed']} path(s) "
+                  f"({kinds}; end_time / end_reason in the trajectory)")
         print(f"  wrote {out / 'trajectory.npz'}, {out / 'summary.json'}, "
               f"{out / summary['files']['figure']}")
     return 0

@@ -382,7 +382,7 @@ def simulate(
         MuJoCo zeroes the controls of a whole simulation, so of every replica, when one is
         bad.  The step's state is kept (a sample then records it, with no control)."""
         rows = np.nonzero(~(np.abs(held[:n]) < HUGE).all(1) & ~dead[:n])[0]
-        msg = f"{UNSTABLE} (controller output non-finite or huge at t = {step * dt:.6g} s)"
+        msg = f"unstable: controller output non-finite or huge at t = {step * dt:.6g} s"
         end_paths(step, rows, lambda i: msg, np.full(len(rows), step % sample_every == 0))
 
     def end_paths(step: int, rows: np.ndarray, why: Callable[[int], str],

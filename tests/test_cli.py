@@ -40,6 +40,17 @@ def test_simulate_writes_trajectory_summary_and_png(tmp_path):
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20000
 
 
+def test_simulate_reports_paths_that_ended_early(tmp_path):
+    """Destabilising gains: every path falls (the paper's criterion), the terminal says so and
+    the summary counts them by kind."""
+    out = tmp_path / "sim"
+    proc = _cli("simulate", "dip_platform", "--duration", "5", "--n-paths", "3", "--out",
+                str(out), "--controller-param", "gains=[[-950,-185,-175,-50],[-45,-60,-290,-26]]")
+    assert "ended early: 3 path(s) (fell: 3;" in proc.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["ended_early"] == {"fell": 3} and summary["n_completed"] == 0
+
+
 @pytest.mark.parametrize("args, needle", [
     (["simulate", "nomodel"], "unknown model 'nomodel'; available: dip_platform"),
     (["simulate", "dip_platform", "--controller", "x"], "unknown controller 'x'; available: "),
