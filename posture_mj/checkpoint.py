@@ -8,6 +8,9 @@ whole files, and the next run with the same manifest loads the finished units in
 computing them again.  A folder whose manifest differs (other settings, versions or source
 code) is refused with one error saying what differs.  Stale ``.tmp-*`` files of a killed run
 are removed when the store is opened; an unreadable unit file is deleted and computed again.
+An open store holds an exclusive lock on its folder (``flock`` on the folder itself, released
+when the store is closed or its process dies, also by ``kill -9``), so a second process
+running in the same folder gets one clear error instead of both writing into it.
 
 Users: :func:`posture_mj.identification.sweep.run_tasks` (sweeps, any executor; the submitting
 process saves each finished task) and the reproductions (``posture-mj reproduce hou|chow``:
@@ -34,6 +37,41 @@ from .errors import PostureError
 
 MANIFEST = "manifest.json"
 TMP_PREFIX = ".tmp-"
+
+
+# -- folder locks (per process: stores of one process share the lock of a folder) ------------
+
+_LOCKS: dict[str, list[int]] = {}  # resolved folder -> [fd, number of open stores]
+
+
+def _lock_folder(directory: Path, what: str) -> str:
+    key = str(directory.resolve())
+    if key in _LOCKS:
+        _LOCKS[key][1] += 1
+        return key
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock
+        return key
+    fd = os.open(key, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        raise PostureError(f"{directory} is in use by another running {what} (it holds the "
+                           "folder's lock); let it finish or stop it, then run again") from None
+    _LOCKS[key] = [fd, 1]
+    return key
+
+
+def _unlock_folder(key: str) -> None:
+    entry = _LOCKS.get(key)
+    if entry is None:
+        return
+    entry[1] -= 1
+    if entry[1] <= 0:
+        del _LOCKS[key]
+        os.close(entry[0])  # releases the flock
 
 
 class Interrupted(KeyboardInterrupt):
@@ -207,13 +245,29 @@ class CheckpointStore:
         self.restored: list[str] = []
         self.computed: list[str] = []
         self.on_unit: Callable[[str, bool], None] | None = None
+        self._lock: str | None = None
         if self.directory is None:
             return
-        if fresh:
-            self.remove()
         self.directory.mkdir(parents=True, exist_ok=True)
-        self._check_manifest(what, hint)
-        remove_stale_temporaries(self.directory)
+        self._lock = _lock_folder(self.directory, what)
+        try:
+            if fresh:
+                self._remove_files()
+            self._check_manifest(what, hint)
+            remove_stale_temporaries(self.directory)
+        except BaseException:
+            self.close()
+            raise
+
+    def close(self) -> None:
+        """Release the folder's lock (also when the store is garbage-collected)."""
+        if self._lock is not None:
+            _unlock_folder(self._lock)
+            self._lock = None
+
+    def __del__(self) -> None:
+        with contextlib.suppress(Exception):
+            self.close()
 
     def _check_manifest(self, what: str, hint: str) -> None:
         assert self.directory is not None
@@ -316,13 +370,19 @@ class CheckpointStore:
             self.on_unit(name, restored)
         return value
 
-    def remove(self) -> None:
-        """Delete the store's files (manifest, units, temporaries) and the folder if empty."""
+    def _remove_files(self) -> None:
         if self.directory is None or not self.directory.is_dir():
             return
         for f in self.directory.iterdir():
             if f.is_file() and (f.suffix == ".npz" or f.name == MANIFEST
                                 or f.name.startswith(TMP_PREFIX)):
                 f.unlink(missing_ok=True)
-        with contextlib.suppress(OSError):
-            self.directory.rmdir()
+
+    def remove(self) -> None:
+        """Delete the store's files (manifest, units, temporaries) and the folder if empty;
+        the store is closed."""
+        self._remove_files()
+        self.close()
+        if self.directory is not None:
+            with contextlib.suppress(OSError):
+                self.directory.rmdir()

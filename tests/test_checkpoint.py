@@ -298,3 +298,23 @@ def test_a_checkpoint_of_another_configuration_is_refused(tmp_path, capsys):
     assert not (tmp_path / "results.json").exists()
     assert main(["reproduce", "hou", "--quick", "--out", str(tmp_path)]) == 2
     assert "reproduction: saved \"chow\", now \"hou\"" in capsys.readouterr().err
+
+
+def test_a_folder_in_use_by_another_process_is_refused_until_it_dies(tmp_path):
+    """Two runs in one folder would write into each other's checkpoint: the second gets one
+    error while the first lives; the lock dies with its process (even by kill -9)."""
+    code = ("import sys, time; from posture_mj.checkpoint import CheckpointStore;"
+            f"s = CheckpointStore({str(tmp_path)!r}, {{}}); print('ready', flush=True);"
+            "time.sleep(60)")
+    holder = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "ready"
+        with pytest.raises(PostureError, match="is in use by another running run"):
+            CheckpointStore(tmp_path, {})
+    finally:
+        holder.send_signal(signal.SIGKILL)
+        holder.wait(timeout=30)
+    store = CheckpointStore(tmp_path, {})  # the lock went with the killed process
+    again = CheckpointStore(tmp_path, {})  # stores of one process share it
+    store.close()
+    again.close()
