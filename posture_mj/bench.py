@@ -1,8 +1,9 @@
 """Rollout benchmarks: microseconds per path-step against the peers a user would otherwise use.
 
 A *path-step* is one path advanced by one physics step.  All cases run in one process, one run,
-on the same machine, so their ratios are meaningful even on a noisy machine; each figure is the
-median of ``repeats`` runs.
+on the same machine; each figure is the median of ``repeats`` runs, and the peer cases' runs
+are interleaved (round robin), so that a machine whose speed drifts slows them alike and their
+ratios stay meaningful.
 
 Cases (DIP on a platform, ``state_feedback`` with K of (C-1), sigma_w = 0.4, sigma_v = 0.5):
 
@@ -322,19 +323,29 @@ def run_benchmarks(quick: bool = False, json_path: str | None = None,
     results: dict[str, Any] = {"machine": machine_info(), "n_paths": n_paths, "quick": quick,
                                "threads": threads, "repeats": repeats, "cases": {},
                                "models": {}}
-    echo(f"posture-mj bench: us per path-step, median of {repeats} "
-         f"({'quick' if quick else 'full'}; {threads} threads)")
+    echo(f"posture-mj bench: us per path-step, median of {repeats} runs (peers: "
+         f"{1 if quick else 2 * repeats + 1} interleaved rounds; "
+         f"{'quick' if quick else 'full'}; {threads} threads)")
     echo("DIP on a platform, state_feedback + noise, against peers:")
+    # repeats interleaved across the cases (round robin), so that every case samples the same
+    # phases of a machine whose speed drifts: the ratios compare like with like
+    runnable = [(name, fn, work) for name, fn, work in cases if fn is not None]
+    for _, fn, _ in runnable:
+        fn()  # warm up (allocations, caches, replicated-model compile)
+    times: dict[str, list[float]] = {name: [] for name, _, _ in runnable}
+    for _ in range(1 if quick else 2 * repeats + 1):  # 7 interleaved rounds in a full run
+        for name, fn, _ in runnable:
+            times[name].append(_median_time(fn, 1))
     for name, fn, work in cases:
         if fn is None:
             results["cases"][name.strip()] = {"us_per_path_step": None,
                                               "note": "numba not installed"}
             echo(f"  {name:56s}   (numba not installed)")
             continue
-        fn()  # warm up (allocations, caches, replicated-model compile)
-        t = _median_time(fn, repeats)
-        us = 1e6 * t / work
-        results["cases"][name.strip()] = {"us_per_path_step": us, "path_steps": work}
+        us = 1e6 * statistics.median(times[name]) / work
+        results["cases"][name.strip()] = {
+            "us_per_path_step": us, "path_steps": work,
+            "us_per_path_step_runs": [1e6 * t / work for t in times[name]]}
         echo(f"  {name:56s} {us:9.3f}")
     def label(case: str) -> str:  # "(b) engine (N=...)" -> "engine", "raw_batch (...)" -> ...
         words = case.split()
