@@ -323,13 +323,16 @@ def test_sweep_resumes_after_sigkill_bit_identically(reference_sweep, tmp_path):
                          seed=9)
         run_sweep(spec, {str(tmp_path)!r}, executor=ThreadPoolExecutor(1), progress=False)
     """)
+    def finished() -> int:  # whole chunk files (pathlib's glob also matches .tmp-* files,
+        return sum(not p.name.startswith(".") for p in tmp_path.glob("*.npz"))  # kill's race)
+
     proc = subprocess.Popen([sys.executable, "-c", script])
     deadline = time.monotonic() + 60
-    while len(list(tmp_path.glob("*.npz"))) < 2 and time.monotonic() < deadline:
+    while finished() < 2 and time.monotonic() < deadline:
         time.sleep(0.05)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    n_before = len(list(tmp_path.glob("*.npz")))
+    n_before = finished()
     assert 2 <= n_before < 8, "the sweep finished before it was killed"
     with ThreadPoolExecutor(2) as ex:
         res = run_sweep(spec, tmp_path, executor=ex, progress=False)
