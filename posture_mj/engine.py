@@ -8,10 +8,13 @@ Path of data through one rollout (see ARCHITECTURE.md):
 3. per block of physics steps, the prescribed base accelerations (perturbation, per-path
    platform stream) and the controller's white noise (per-path controller stream) are drawn at
    once into a ``(steps, n_paths, nu)`` array of additive controls;
-4. per physics step: at each control update the controller maps the batch state to joint
-   controls (held in between); ``ctrl = held + block[k]``; at each sample the state and the
-   controls are recorded; ``batch.step()`` advances every path on the batch's threads with the
-   GIL released;
+4. per event (sample or control update): at a sample the state is recorded and checked
+   (non-finite/huge, fall criterion, user ``stop``: such paths are stopped and parked); at a
+   control update the controller maps the batch state to joint controls (held until the next
+   update; a non-finite or huge output stops its path before MuJoCo sees it); then the steps to
+   the next event run with ``ctrl = held + block[k]``: one ``batch.step()`` per physics step,
+   or one ``batch.rollout`` in C when events are several steps apart, on the batch's threads
+   with the GIL released; MuJoCo's warnings are captured meanwhile;
 5. the records become a :class:`~posture_mj.trajectory.Trajectory`, with the paper's
    coordinates computed through the model's coordinate map.
 
