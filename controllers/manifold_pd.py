@@ -30,8 +30,11 @@ Two equivalent ways of computing the same torque (``method``):
     ``tau0`` would cause; adding it (``tau <- tau + J' lambda(tau)``, a few times, since
     MuJoCo's equality constraints are slightly soft: stance3d's closure has impedance 0.9999,
     so each pass divides the residual by about 1e4) leaves ``F1' tau`` unchanged
-    (``J F1 = 0``) and drives the constraint force to zero.  No null-space basis is needed:
-    about a quarter of the cost of the explicit method.
+    (``J F1 = 0``) and drives the constraint force to zero.  No null-space basis is needed.
+    ``G`` is MuJoCo's own gravity compensation (a scratch copy of the model with
+    ``gravcomp = 1``); a batch of paths is evaluated on a private ``mujoco.batch.Batch`` on
+    the rollout's threads (two ``forward()`` passes), a single path on one ``MjData``, with
+    the same bits (:meth:`_solve`).
 ``"explicit"``
     The formula above with ``F1``, ``M1`` and ``Jdot qdot`` written out (:meth:`torques`; used
     for analysis: ``M1``, ``F1``, the Lyapunov function).
