@@ -27,7 +27,7 @@ import numpy as np
 
 from posture_mj.controllers import Controller, SimState, register
 from posture_mj.errors import PostureError
-from posture_mj.linalg import combine_columns, nonzero_columns
+from posture_mj.linalg import ColumnCombination
 
 #: Gains of eq. (C-1), rows T1, T2; columns theta1, theta1dot, theta2, theta2dot.
 #: Note: Table 2 of the paper lists K24 = 35 as "True Value"; (C-1) and Table 3 give 26.
@@ -86,7 +86,7 @@ class StateFeedback(Controller):
         to_ctrl = np.diag(1.0 / coords.gear) @ coords.matrix.T
         self._gain_z = to_ctrl @ (-self.gains) @ s
         self._offset = to_ctrl @ (self.gains @ self.setpoint)
-        self._terms = nonzero_columns(self._gain_z)
+        self._combine = ColumnCombination(self._gain_z)  # u = G z, buffers reused
         self._has_offset = bool(self._offset.any())
         self._noise_map = to_ctrl @ np.diag(self.noise_std)
         # controls of the model's joint actuators: coordinate actuators in that order
@@ -103,7 +103,7 @@ class StateFeedback(Controller):
     def __call__(self, t: float, state: SimState) -> np.ndarray:
         q, v = state.qpos, state.qvel
         z = [q[:, i] for i in self._qpos_ids] + [v[:, i] for i in self._dof_ids]
-        u = combine_columns(self._gain_z, z, self._terms).T  # (n_paths, n) view
+        u = self._combine(z).T  # (n_paths, n) view
         if self._has_offset:
             u += self._offset
         if self._identity_columns:

@@ -9,8 +9,9 @@ Cases (DIP on a platform, ``state_feedback`` with K of (C-1), sigma_w = 0.4, sig
 
 (a) ``raw_mujoco``: open-loop MuJoCo stepping of the single model in C (``mujoco.rollout``),
     the floor of per-model stepping; ``raw_batch`` the same for N models in one
-    ``mujoco.batch.Batch`` on all threads; ``raw_layout`` the engine's own layout (paths as
-    replicas) stepped open loop, the floor of the engine's physics;
+    ``mujoco.batch.Batch`` on all threads; ``raw_layout`` the engine's own layout (its lanes,
+    paths as replicas, the stages it skips) stepped open loop, the floor of the engine's
+    physics;
 (b) ``engine``: :func:`posture_mj.simulate` with N paths, control at the physics rate and at
     1 kHz (noise always per physics step);
 (c) ``naive_python``: a per-path Python loop of ``mj_step`` with numpy feedback and noise, as a
@@ -86,23 +87,42 @@ def _raw_batch(model, n_paths: int, n_steps: int, n_threads: int) -> Callable[[]
 
 
 def _raw_layout(model, n_paths: int, n_steps: int, n_threads: int) -> Callable[[], None]:
-    """Open-loop stepping of the engine's own layout (paths as replicas in few MjModels, the
-    stages it skips skipped): the floor of the engine's physics, without control or noise."""
+    """Open-loop stepping of the engine's own layout, the floor of the engine's physics: the
+    lanes it would use (each a batch in its own thread), the replicas per simulation, the
+    stages it skips (and the actuation stage, for plain joint motors), without control or
+    noise."""
     import copy
+    import threading
 
-    from .layout import choose_replicas, replicated_model, skip_absent_stages
+    from .lane import choose_lanes
+    from .layout import choose_replicas, direct_joint_forces, replicated_model, skip_absent_stages
 
-    r = choose_replicas(model, n_paths, n_threads)
-    m = copy.copy(replicated_model(model, r))
-    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
-    skip_absent_stages(m)
-    nsim = -(-n_paths // r)
-    b = mujoco.batch.Batch(m, nsim=nsim, nthread=min(n_threads, nsim))
-    b.reset()
+    lanes = choose_lanes(model, n_paths, n_threads)
+    lane_threads = max(1, n_threads // lanes)
+    batches = []
+    for rows in np.array_split(np.arange(n_paths), lanes):
+        r = choose_replicas(model, len(rows), lane_threads)
+        m = copy.copy(replicated_model(model, r))
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+        skip_absent_stages(m)
+        if direct_joint_forces(model.mjmodel) is not None:
+            m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+        nsim = -(-len(rows) // r)
+        b = mujoco.batch.Batch(m, nsim=nsim, nthread=min(lane_threads, nsim))
+        b.reset()
+        batches.append(b)
 
-    def run() -> None:
+    def steps(b: mujoco.batch.Batch) -> None:
         for _ in range(n_steps):
             b.step()
+
+    def run() -> None:
+        threads = [threading.Thread(target=steps, args=(b,)) for b in batches[1:]]
+        for t in threads:
+            t.start()
+        steps(batches[0])
+        for t in threads:
+            t.join()
 
     return run
 

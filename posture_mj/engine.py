@@ -2,64 +2,48 @@
 
 Path of data through one rollout (see ARCHITECTURE.md):
 
-1. the model is loaded (``load_model``) and its time step set to ``dt``;
-2. a :class:`mujoco.batch.Batch` holds the ``n_paths`` simulations; its ``qpos``, ``qvel`` and
-   ``ctrl`` are bound once as live ``(n_paths, ...)`` arrays;
-3. per block of physics steps, the prescribed base accelerations (perturbation, per-path
-   platform stream) and the controller's white noise (per-path controller stream) are drawn at
-   once into a ``(steps, n_paths, nu)`` array of additive controls;
-4. per event (sample or control update): at a sample the state is recorded and checked
-   (non-finite/huge, fall criterion, user ``stop``: such paths are stopped and parked); at a
-   control update the controller maps the batch state to joint controls (held until the next
-   update; a non-finite or huge output stops its path before MuJoCo sees it); then the steps to
-   the next event run with ``ctrl = held + block[k]``: one ``batch.step()`` per physics step,
-   or one ``batch.rollout`` in C when events are several steps apart, on the batch's threads
-   with the GIL released; MuJoCo's warnings are captured meanwhile;
-5. the records become a :class:`~posture_mj.trajectory.Trajectory`, with the paper's
+1. the model is loaded (``load_model``), the arguments are checked and the initial states of
+   all paths built;
+2. the paths are split into lanes (:mod:`posture_mj.lane`; usually one, two on a multi-core
+   machine for large batches), each with its own ``mujoco.batch.Batch`` (paths packed as
+   replicas of the model, :mod:`posture_mj.layout`), its own controller instance and the
+   per-path random streams of its paths; the lanes run concurrently, each in a thread of its
+   own, and write their rows of the shared records;
+3. in a lane, per block of physics steps, the base accelerations and the controller's white
+   noise are drawn at once; per event (sample or control update) the state is recorded and
+   checked, the controller maps the lane's states to joint controls, and the steps to the
+   next event run in C (``Batch.step`` or ``Batch.rollout``, GIL released) while MuJoCo's
+   warnings are captured;
+4. the records become a :class:`~posture_mj.trajectory.Trajectory`, with the paper's
    coordinates computed through the model's coordinate map.
 
 Every path's random numbers depend only on ``(seed, path)``, and every operation on a path's
 data is elementwise or fixed-order, so a path's trajectory is bit-identical whatever the
-number of paths, the thread count or the chunking.
+number of paths, lanes, replicas, the thread count or the chunking.
 """
 
 from __future__ import annotations
 
-import copy
-import math
 import os
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import mujoco
-import mujoco.batch
 import numpy as np
 
 from . import streams
 from .controllers import Controller, SimState, make, zero_order_hold_steps
 from .errors import PostureError, check_positive, check_rate_divides
-from .layout import choose_replicas, replicated_model, skip_absent_stages
-from .linalg import apply_matrix, columns
+from .lane import BLOCK_STEPS, COMPLETED, HUGE, UNSTABLE, Lane, RolloutSpec, choose_lanes, run_lanes
 from .mjwarnings import CapturedWarnings
 from .models import PostureModel, load_model
 from .perturbations import Perturbation
 from .progress import Progress
 from .trajectory import Trajectory
 
-#: Physics steps drawn and stepped per block (rounded to whole sample/control periods).
-BLOCK_STEPS = 2000
-
-#: The state of a simulation a rollout segment can be repeated from (the engine's models have
-#: no activations, mocap bodies, plugins or user data; ``act`` is kept for models that do).
-_SNAPSHOT = ("time", "qpos", "qvel", "act", "qacc_warmstart")
-
-#: ``Trajectory.end_reason`` of a path that ran the whole duration.
-COMPLETED = "completed"
-#: ``Trajectory.end_reason`` of a path MuJoCo reset (non-finite or huge state or controls).
-UNSTABLE = "unstable: non-finite or huge state"
-#: States beyond this magnitude count as diverged (MuJoCo's own bound, mjMAXVAL).
-HUGE = 1e10
+__all__ = ["BLOCK_STEPS", "COMPLETED", "HUGE", "UNSTABLE", "simulate", "versions"]
 
 
 def versions() -> dict[str, str]:
@@ -154,6 +138,7 @@ def simulate(
     controller_params: dict[str, Any] | None = None,
     progress: bool | None = None,
     replicas: int | None = None,
+    lanes: int | None = None,
     fall_angle: float | bool | None = True,
     stop: Callable[[float, SimState], np.ndarray] | None = None,
 ) -> Trajectory:
@@ -203,6 +188,13 @@ def simulate(
         Paths per simulation (copies of the model as separate trees of one ``MjModel``,
         :mod:`posture_mj.layout`); None chooses (1 for models with equality constraints).
         Results do not depend on it.
+    lanes
+        Groups of paths stepped concurrently, each by its own batch in its own thread, so
+        that one lane's Python (controller, noise, records) runs while MuJoCo steps the
+        other's (:mod:`posture_mj.lane`); None chooses (2 for large batches on two or more
+        threads when the controller is given by name, else 1).  Each lane builds its own
+        controller, so ``lanes > 1`` needs the controller by name; ``stop`` is called per
+        lane with that lane's paths.  Results do not depend on it.
 
     Returns
     -------
@@ -244,261 +236,63 @@ def simulate(
     if isinstance(n_threads, bool) or not isinstance(n_threads, (int, np.integer)) or n_threads < 1:
         raise PostureError(f"n_threads must be an integer >= 1, got {n_threads!r}")
 
+    by_name = controller is None or isinstance(controller, str)
     ctrl_obj = _resolve_controller(model, controller, controller_params)
     base = model.base
     if perturbation is not None:
         if base.n == 0:
             raise PostureError(f"model {model.name!r} has no prescribed base to perturb")
         perturbation.check(base.names, n, dt, duration)
-
-    if replicas is None:
-        replicas = choose_replicas(model, n, int(n_threads))
-    elif isinstance(replicas, bool) or not isinstance(replicas, (int, np.integer)) or replicas < 1:
+    if replicas is not None and (isinstance(replicas, bool)
+                                 or not isinstance(replicas, (int, np.integer)) or replicas < 1):
         raise PostureError(f"replicas must be an integer >= 1, got {replicas!r}")
-    replicas = int(min(replicas, n))
-    nsim = -(-n // replicas)
-    n_rows = nsim * replicas  # paths plus padding replicas in the last simulation
-    mjm = copy.copy(replicated_model(model, int(replicas)))
-    mjm.opt.timestep = dt
-    # a reset would restart every replica of a simulation: the engine stops diverged paths
-    mjm.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
-    skip_absent_stages(mjm)  # no springs, dampers or constraints: skip their stages
+    if lanes is None:
+        lanes = choose_lanes(model, n, int(n_threads)) if by_name else 1
+    elif isinstance(lanes, bool) or not isinstance(lanes, (int, np.integer)) or lanes < 1:
+        raise PostureError(f"lanes must be an integer >= 1, got {lanes!r}")
+    elif lanes > 1 and not by_name:
+        raise PostureError("lanes > 1 needs the controller by name (each lane builds its own "
+                           "instance); a controller object runs in one lane")
+    lanes = int(min(lanes, n))
+
     base_state = None if perturbation is None else perturbation.initial_base_state(base.names, dt)
     qpos0, qvel0 = _initial_rows(model, initial_state, n, base_state)
     if model.definition.check_state is not None:
         model.definition.check_state(model, qpos0, qvel0)
     nq, nv, nu = model.mjmodel.nq, model.mjmodel.nv, model.mjmodel.nu
-    home_q, home_v = _initial_rows(model, None, 1)
-
-    batch = mujoco.batch.Batch(mjm, nsim=nsim, nthread=int(min(n_threads, nsim)))
-    batch.reset()
-    # live (n_sim, replicas, ...) views of the batch's state rows
-    q3 = batch.bind("qpos").reshape(nsim, replicas, nq)
-    v3 = batch.bind("qvel").reshape(nsim, replicas, nv)
-    c3 = batch.bind("ctrl").reshape(nsim, replicas, nu)
-    q3[...] = np.concatenate([qpos0, np.repeat(home_q, n_rows - n, 0)]).reshape(q3.shape)
-    v3[...] = np.concatenate([qvel0, np.repeat(home_v, n_rows - n, 0)]).reshape(v3.shape)
-    warns = CapturedWarnings(nv, nu)
-    with warns:
-        batch.forward()
-    if replicas == 1:  # one path per simulation: the bound arrays are the per-path arrays
-        qpos, qvel = q3.reshape(n_rows, nq), v3.reshape(n_rows, nv)
-    else:  # copies refreshed before the controller and the records read them
-        qpos, qvel = np.empty((n_rows, nq)), np.empty((n_rows, nv))
-
-    def refresh() -> None:
-        if replicas > 1:
-            np.copyto(qpos.reshape(q3.shape), q3)
-            np.copyto(qvel.reshape(v3.shape), v3)
-
-    joint_act = model.joint_actuators
-    # column selections as slices where they are contiguous (views instead of fancy copies)
-    base_cols, joint_cols = columns(base.actuator_ids), columns(joint_act)
-    ctrl_obj.reset(n)
-    noise_b = ctrl_obj.noise_matrix(dt)
-    if noise_b is not None:
-        noise_b = np.asarray(noise_b, dtype=float)
-        if noise_b.ndim != 2 or noise_b.shape[0] != len(joint_act):
-            raise PostureError(f"controller noise matrix must have {len(joint_act)} rows")
-        if not noise_b.any():
-            noise_b = None
-    platform_streams = streams.PathStreams(seed, path_ids, streams.PLATFORM)
-    ctrl_streams = streams.PathStreams(seed, path_ids, streams.CONTROLLER)
-
     n_samples = n_steps // sample_every
     # records in the Trajectory's [path, sample, ...] layout from the start (no transposes)
-    rec_qpos = np.empty((n, n_samples, nq))
-    rec_qvel = np.empty((n, n_samples, nv))
-    rec_ctrl = np.empty((n, n_samples, nu))
-    rec_acc = np.zeros((n, n_samples, base.n))
-
-    period = math.lcm(sample_every, ctrl_every)
-    block = max(period, (BLOCK_STEPS // period) * period)
-    add = np.zeros((block, n_rows, nu))
-    acc = np.zeros((block, n, base.n))
-    held = np.zeros((n_rows, nu))
-    held_flat = held.reshape(-1)
-    add4, held3 = add.reshape(block, nsim, replicas, nu), held.reshape(nsim, replicas, nu)
-    state = SimState(t=0.0, qpos=qpos[:n], qvel=qvel[:n], batch=batch, paths=path_ids)
+    rec = {"qpos": np.empty((n, n_samples, nq)), "qvel": np.empty((n, n_samples, nv)),
+           "ctrl": np.empty((n, n_samples, nu)), "acc": np.zeros((n, n_samples, base.n))}
+    warns = CapturedWarnings(nv, nu)
+    spec = RolloutSpec(model=model, dt=dt, n_steps=n_steps, sample_every=sample_every,
+                       ctrl_every=ctrl_every, seed=seed, perturbation=perturbation,
+                       fall_angle=fall_angle, stop=stop, warns=warns, abort=threading.Event())
+    bounds = np.linspace(0, n, lanes + 1).round().astype(int)
+    lane_threads = max(1, int(n_threads) // lanes)
+    runners = []
+    for k in range(lanes):
+        rows = slice(int(bounds[k]), int(bounds[k + 1]))
+        ctrl_k = ctrl_obj if k == 0 else _resolve_controller(model, controller,
+                                                              controller_params)
+        runners.append(Lane(spec, path_ids[rows], qpos0[rows], qvel0[rows], ctrl_k,
+                            lane_threads, replicas, {f: a[rows] for f, a in rec.items()}))
     bar = Progress(n_steps, f"simulate {model.name} x{n}", enabled=progress)
-    end_step = np.full(n, n_steps)  # the step at which a path was stopped
-    dead = np.zeros(n_rows, bool)
-    dead[n:] = True  # padding replicas carry no path
-    any_dead = bool(dead.any())
-    stepping: np.ndarray | None = None if n_rows == n else np.arange(nsim)
-
-    coords = model.coordinates
-    reasons = [COMPLETED] * n
-    end_time = np.full(n, n_steps * dt)  # when each path was seen to fall or diverge
-    kept_sample = np.zeros(n, bool)  # the sample at end_time recorded (state, no control)
-    angle_cols = [coords.state_names.index(c) for c in coords.coordinate_names]
-    angle_joints = columns(coords.qpos_ids)
-    angle_gain = float(np.abs(coords.matrix).sum(axis=1).max())
-
-    def watch(step: int) -> None:
-        """Stop paths whose state is non-finite or huge (MuJoCo's automatic reset is off) or,
-        with ``fall_angle``, whose paper angles passed it: their replica is parked at home with
-        zero controls; records end at the failing sample (a fall's sample is kept)."""
-        rows_q, rows_v = qpos[:n], qvel[:n]
-        # fast path (no path ends): all states finite and below HUGE, and a bound on every
-        # paper angle, (max row sum of |P|) * max |joint angle|, below fall_angle
-        if stop is None and (rows_q.max() < HUGE and rows_q.min() > -HUGE
-                             and rows_v.max() < HUGE and rows_v.min() > -HUGE):
-            if fall_angle is None:
-                return
-            joints = rows_q[:, angle_joints]
-            if angle_gain * max(joints.max(), -joints.min()) * (1 + 1e-9) < fall_angle:
-                return
-        bad = ~(np.isfinite(rows_q).all(1) & np.isfinite(rows_v).all(1)
-                & (np.abs(rows_q) < HUGE).all(1) & (np.abs(rows_v) < HUGE).all(1)) & ~dead[:n]
-        fell = np.zeros(n, bool)
-        by_user = np.zeros(n, bool)
-        if stop is not None:
-            state.t = step * dt
-            mask = np.asarray(stop(state.t, state), dtype=bool).reshape(-1)
-            if mask.shape != (n,):
-                raise PostureError(f"stop criterion must return {n} booleans, got {mask.shape}")
-            by_user = mask & ~bad & ~dead[:n]
-        if fall_angle is not None:
-            with np.errstate(invalid="ignore"):
-                angles = np.abs(coords.paper_state(rows_q, rows_v)[:, angle_cols])
-                fell = (angles > fall_angle).any(1) & ~bad & ~dead[:n]
-        fell |= by_user
-        if not (bad.any() or fell.any()):
-            return
-
-        def why(i: int) -> str:
-            if by_user[i]:
-                return f"stopped by criterion at t = {step * dt:.6g} s"
-            if fell[i]:
-                worst = int(np.argmax(angles[i]))
-                return (f"fell: |{coords.coordinate_names[worst]}| > {fall_angle:.4g} rad at "
-                        f"t = {step * dt:.6g} s")
-            said = warns.about_replica(i % replicas)
-            return UNSTABLE if said is None else f"{UNSTABLE} (MuJoCo: {said})"
-
-        rows = np.nonzero(bad | fell)[0]
-        end_paths(step, rows, why, fell[rows])
-
-    def check_controls(step: int) -> None:
-        """Stop paths whose controller output is non-finite or huge before MuJoCo sees it:
-        MuJoCo zeroes the controls of a whole simulation, so of every replica, when one is
-        bad.  The step's state is kept (a sample then records it, with no control)."""
-        rows = np.nonzero(~(np.abs(held[:n]) < HUGE).all(1) & ~dead[:n])[0]
-        msg = f"unstable: controller output non-finite or huge at t = {step * dt:.6g} s"
-        end_paths(step, rows, lambda i: msg, np.full(len(rows), step % sample_every == 0))
-
-    def end_paths(step: int, rows: np.ndarray, why: Callable[[int], str],
-                  kept: np.ndarray) -> None:
-        """End paths ``rows`` at ``step``: their replicas are parked at home with zero
-        controls; records end at that step (``kept``: the step's sample is kept, without its
-        control, which was not applied)."""
-        nonlocal stepping, any_dead
-        if not len(rows):
-            return
-        for i, keep in zip(rows, kept, strict=True):
-            end_step[i] = min(step + 1 if keep else step, n_steps)
-            end_time[i] = step * dt
-            kept_sample[i] = keep
-            reasons[i] = why(int(i))
-            q3[i // replicas, i % replicas] = home_q[0]
-            v3[i // replicas, i % replicas] = home_v[0]
-        dead[rows] = True
-        any_dead = True
-        held[dead] = 0.0
-        add[:, dead] = 0.0  # parked replicas get no noise or base motion
-        refresh()
-        live = ~dead.reshape(nsim, replicas).all(1)
-        stepping = None if live.all() else np.nonzero(live)[0]
-
-    # physics steps between events (samples, control updates): stepped in C by one rollout
-    seg = math.gcd(sample_every, ctrl_every)
-    if mjm.nmocap or mjm.nuserdata or mjm.npluginstate:
-        seg = 1  # state a snapshot would miss: no rollouts
-    ctl = np.empty((nsim, seg, replicas * nu))
-    ctl4 = ctl.reshape(nsim, seg, replicas, nu)
-    sim_time = batch.bind("time")
-    snapshot = {f: batch.bind(f) for f in _SNAPSHOT}  # the state a rollout starts from
-    saved = {f: np.empty_like(a) for f, a in snapshot.items()}
-
-    def advance(j: int) -> None:
-        """Steps ``j .. j + seg - 1`` of the block as one ``Batch.rollout`` (controls
-        ``held + add``).  A rollout stops a simulation whose warning counters rise (a
-        diverging replica); such a simulation is stepped again from its saved state one
-        ``mj_step`` at a time, as at the physics rate, so its other replicas continue
-        unaffected and every layout gives the same numbers."""
-        if stepping is not None and not len(stepping):
-            return
-        np.add(add4[j:j + seg].transpose(1, 0, 2, 3), held3[:, None], out=ctl4)
-        for f, a in snapshot.items():
-            np.copyto(saved[f], a)
-        sims = np.arange(nsim) if stepping is None else stepping
-        batch.rollout(seg, control=ctl if stepping is None else ctl[stepping], record=(),
-                      ids=stepping)
-        for sim in sims[sim_time[sims] < saved["time"][sims] + (seg - 0.5) * dt]:
-            for f, a in snapshot.items():
-                a[sim] = saved[f][sim]
-            for k in range(seg):
-                c3[sim] = ctl4[sim, k]
-                batch.step([int(sim)])
-
     with warns:  # MuJoCo's instability warnings: kept and quoted in end_reason, not printed
-        for start in range(0, n_steps, block):
-            nb = min(block, n_steps - start)
-            t_block = (start + np.arange(nb)) * dt
-            add[:nb] = 0.0
-            if perturbation is not None:
-                acc[:nb] = perturbation.acceleration(t_block, dt, base.names, platform_streams,
-                                                     path_ids)
-                add[:nb, :n, base_cols] = base.controls(acc[:nb])
-            if noise_b is not None:
-                xi = ctrl_streams.standard_normal(nb, noise_b.shape[1])
-                if isinstance(joint_cols, slice):  # straight into the (zeroed) joint columns
-                    apply_matrix(xi, noise_b, out=add[:nb, :n, joint_cols])
-                else:
-                    add[:nb, :n, joint_cols] = apply_matrix(xi, noise_b)
-            if any_dead:
-                add[:nb, dead] = 0.0
-            for j in range(0, nb, seg):
-                step = start + j
-                sample = step % sample_every == 0
-                control = step % ctrl_every == 0
-                if replicas > 1 and (sample or control):
-                    refresh()
-                if sample:
-                    s = step // sample_every
-                    rec_qpos[:, s] = qpos[:n]
-                    rec_qvel[:, s] = qvel[:n]
-                    watch(step)
-                if control:
-                    state.t = step * dt
-                    state.base_acc = acc[j]
-                    u = ctrl_obj(state.t, state)
-                    held[:n, joint_cols] = u
-                    if any_dead:
-                        held[dead] = 0.0
-                    if not np.dot(held_flat, held_flat) < HUGE * HUGE:  # NaN, inf, huge
-                        check_controls(step)
-                if sample:
-                    np.add(held[:n], add[j, :n], out=rec_ctrl[:, s])
-                    rec_acc[:, s] = acc[j]
-                if seg > 1:
-                    advance(j)
-                    continue
-                np.add(add4[j], held3, out=c3)
-                if stepping is None:
-                    batch.step()
-                elif len(stepping):
-                    batch.step(stepping)
-            bar.update(nb)
-        bar.close()
-        refresh()
-        watch(n_steps)
+        run_lanes(runners, bar, spec.abort)
+    bar.close()
+
+    reasons = [r for lane in runners for r in lane.reasons]
+    end_step = np.concatenate([lane.end_step for lane in runners])
+    end_time = np.concatenate([lane.end_time for lane in runners])
+    kept_sample = np.concatenate([lane.kept_sample for lane in runners])
+    finals = [lane.final_state() for lane in runners]
+    rec_qpos, rec_qvel, rec_ctrl, rec_acc = rec["qpos"], rec["qvel"], rec["ctrl"], rec["acc"]
     ended = np.array([r != COMPLETED for r in reasons])
     for i in np.nonzero(ended)[0]:  # records from the failing step on are not physics
         first = -(-end_step[i] // sample_every)
-        for rec in (rec_qpos, rec_qvel, rec_ctrl, rec_acc):
-            rec[i, first:] = np.nan
+        for arr in (rec_qpos, rec_qvel, rec_ctrl, rec_acc):
+            arr[i, first:] = np.nan
         if kept_sample[i] and first:  # the sample's control was not applied
             rec_ctrl[i, first - 1] = np.nan
 
@@ -528,8 +322,8 @@ def simulate(
         base_pos=qp[:, :, base.qpos_ids],
         state=coords.paper_state(qp, qv),
         forces=coords.forces_from_ctrl(cu),
-        final_qpos=np.where(ended[:, None], np.nan, qpos[:n]),
-        final_qvel=np.where(ended[:, None], np.nan, qvel[:n]),
+        final_qpos=np.concatenate([f[0] for f in finals]),
+        final_qvel=np.concatenate([f[1] for f in finals]),
         end_time=end_time,
         end_reason=tuple(reasons),
         joint_names=model.joint_names,

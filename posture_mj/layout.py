@@ -26,6 +26,7 @@ import math
 from typing import Any
 
 import mujoco
+import numpy as np
 
 from .errors import PostureError
 
@@ -38,10 +39,12 @@ def can_replicate(model: Any) -> bool:
 
 
 def choose_replicas(model: Any, n_paths: int, n_threads: int) -> int:
-    """Replicas per simulation: about two simulations per thread, at most all the paths."""
+    """Replicas per simulation: all the paths in one simulation on one thread (its state
+    arrays are then live per-path views, no copies), else about two simulations per thread
+    (for balance), at most all the paths."""
     if not can_replicate(model) or n_paths < 2 * n_threads:
-        return 1
-    return math.ceil(n_paths / (2 * n_threads))
+        return 1 if n_threads > 1 or not can_replicate(model) else n_paths
+    return n_paths if n_threads == 1 else math.ceil(n_paths / (2 * n_threads))
 
 
 def skip_absent_stages(m: mujoco.MjModel) -> int:
@@ -119,3 +122,47 @@ def replicated_model(model: Any, replicas: int) -> mujoco.MjModel:
                 raise PostureError(f"replica {r} of {model.name!r} is not laid out in order")
     _CACHE[key] = rep
     return rep
+
+
+def direct_joint_forces(m: mujoco.MjModel) -> tuple[slice, np.ndarray] | None:
+    """``(dofs, gear)`` when every actuator of ``m`` is a plain motor on its own hinge or slide
+    joint: then actuator ``a`` adds ``gear[a] * ctrl[a]`` to ``qfrc_actuator[dofs][a]`` and
+    nothing else, and the engine writes those generalised forces into ``qfrc_applied`` itself,
+    with MuJoCo's actuation stage disabled (about a fifth of a DIP step: transmission, actuator
+    forces and their sparse map).  None when any actuator does more (dynamics, gains other
+    than 1, bias, limits, damping, armature, delay, gravity compensation, a tendon or site
+    transmission) or the dofs are not one increasing run; the engine then uses ``ctrl``.
+
+    Same numbers: MuJoCo computes ``force = gain ctrl + 0`` with ``gain = 1`` and
+    ``qfrc_actuator = 0 + moment force`` with ``moment = gear``, each rounding exactly as the
+    single product ``gear ctrl``; and adds ``qfrc_applied`` and ``qfrc_actuator`` (one of
+    them zero) to the same smooth force (``tests/test_engine.py`` replays the engine's controls
+    through the actuated model bit for bit).
+    """
+    joint = int(mujoco.mjtTrn.mjTRN_JOINT)
+    hinge_or_slide = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+    nu = m.nu
+    if nu == 0 or m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_ACTUATION):
+        return None
+    if m.opt.disableactuator or m.nplugin or m.jnt_actgravcomp.any():
+        return None
+    if not ((m.actuator_trntype == joint).all()
+            and (m.actuator_dyntype == int(mujoco.mjtDyn.mjDYN_NONE)).all()
+            and (m.actuator_gaintype == int(mujoco.mjtGain.mjGAIN_FIXED)).all()
+            and (m.actuator_biastype == int(mujoco.mjtBias.mjBIAS_NONE)).all()
+            and (m.actuator_gainprm[:, 0] == 1.0).all()
+            and not m.actuator_ctrllimited.any() and not m.actuator_forcelimited.any()
+            and not m.actuator_armature.any() and not m.actuator_damping.any()
+            and not m.actuator_dampingpoly.any() and not m.actuator_delay.any()
+            and (m.actuator_plugin < 0).all()
+            and (m.actuator_ctrlnum == 1).all()
+            and np.array_equal(m.actuator_ctrladr, np.arange(nu))
+            and not m.actuator_gear[:, 1:].any()):
+        return None
+    joints = m.actuator_trnid[:, 0]
+    if not np.isin(m.jnt_type[joints], hinge_or_slide).all():
+        return None
+    dofs = m.jnt_dofadr[joints]
+    if not np.array_equal(dofs, np.arange(dofs[0], dofs[0] + nu)):
+        return None
+    return slice(int(dofs[0]), int(dofs[0]) + nu), m.actuator_gear[:, 0].copy()

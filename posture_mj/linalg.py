@@ -75,6 +75,42 @@ def combine_columns(a: np.ndarray, cols: list[np.ndarray],
     return out
 
 
+class ColumnCombination:
+    """:func:`combine_columns` of a fixed matrix ``a``, prepared once: the same numbers, with
+    the coefficients broadcast-ready and the scratch buffer reused between calls of the same
+    column shape (a controller calls it every physics step); each call returns a new array.
+    """
+
+    def __init__(self, a: np.ndarray) -> None:
+        a = np.asarray(a, dtype=float)
+        if a.ndim != 2:
+            raise ValueError(f"expected a matrix, got shape {a.shape}")
+        self.a = a
+        self.terms = nonzero_columns(a)
+        self._coefs = [a[:, k].copy() for k in self.terms]
+        self._shape: tuple[int, ...] | None = None
+        self._tmp = np.empty(0)
+        self._bcast: list[np.ndarray] = []
+
+    def __call__(self, cols: list[np.ndarray]) -> np.ndarray:
+        if len(cols) != self.a.shape[1]:
+            raise ValueError(f"matrix of shape {self.a.shape} cannot act on {len(cols)} columns")
+        shape = (self.a.shape[0],) + np.shape(cols[0])
+        if shape != self._shape:
+            self._shape = shape
+            self._tmp = np.empty(shape)
+            extra = (1,) * (len(shape) - 1)
+            self._bcast = [c.reshape(c.shape + extra) for c in self._coefs]
+        tmp, terms = self._tmp, self.terms
+        if not terms:
+            return np.zeros(shape)
+        out = np.multiply(self._bcast[0], cols[terms[0]])
+        for coef, k in zip(self._bcast[1:], terms[1:], strict=True):
+            np.multiply(coef, cols[k], out=tmp)
+            np.add(out, tmp, out=out)
+        return out
+
+
 def combine_row(rows: list[list[float]], x: list[float], nonzero: list[int]) -> list[float]:
     """One path of :func:`combine_columns` in Python floats (``rows``: ``a.tolist()``,
     ``nonzero``: :func:`nonzero_columns` of ``a``): the same IEEE operations in the same

@@ -199,12 +199,95 @@ def test_every_batch_layout_gives_identical_trajectories(name):
     kw = dict(duration=0.3, n_paths=7, seed=3, progress=False, sample_rate=100.0)
     if name == "dip_platform":
         kw["perturbation"] = WHITE
-    ref = pm.simulate(model, **kw, replicas=1, n_threads=1)
-    for replicas, threads in ((3, 2), (7, 1), (None, 2)):
-        other = pm.simulate(model, **kw, replicas=replicas, n_threads=threads)
-        assert np.array_equal(other.qpos, ref.qpos), replicas
-        assert np.array_equal(other.ctrl, ref.ctrl), replicas
-        assert np.array_equal(other.final_qvel, ref.final_qvel), replicas
+    ref = pm.simulate(model, **kw, replicas=1, n_threads=1, lanes=1)
+    for replicas, threads, lanes in ((3, 2, 1), (7, 1, 1), (None, 2, None), (None, 2, 2),
+                                     (2, 1, 3), (1, 2, 7), (None, 4, 2)):
+        other = pm.simulate(model, **kw, replicas=replicas, n_threads=threads, lanes=lanes)
+        layout = (replicas, threads, lanes)
+        assert np.array_equal(other.qpos, ref.qpos), layout
+        assert np.array_equal(other.ctrl, ref.ctrl), layout
+        assert np.array_equal(other.final_qvel, ref.final_qvel), layout
+        assert other.end_reason == ref.end_reason
+
+
+def test_lanes_split_paths_and_give_the_same_numbers(dip):
+    """Large batches on two threads run in two lanes (two batches, two threads, each with
+    its own controller); a stop in one lane, an error in one lane and bad arguments."""
+    from posture_mj.lane import choose_lanes
+
+    assert choose_lanes(dip, 500, 2) == 2
+    assert choose_lanes(dip, 500, 1) == 1 and choose_lanes(dip, 8, 2) == 1
+    kw = dict(duration=0.05, n_paths=200, seed=2, progress=False, perturbation=WHITE,
+              fall_angle=False, n_threads=2)
+    one = pm.simulate(dip, **kw, lanes=1)
+    two = pm.simulate(dip, **kw)  # lanes chosen: 2
+    assert np.array_equal(one.qpos, two.qpos) and np.array_equal(one.ctrl, two.ctrl)
+
+    def stop(t, state):  # a different path in each lane, seen through the lane's own rows
+        return np.isin(state.paths, [3, 150]) & (t >= 0.02)
+
+    one, two = (pm.simulate(dip, **kw, lanes=k, stop=stop) for k in (1, 2))
+    assert np.array_equal(one.qpos, two.qpos, equal_nan=True)
+    assert one.end_reason == two.end_reason
+    assert [i for i, r in enumerate(two.end_reason) if r != "completed"] == [3, 150]
+
+    def failing(t, state):
+        if 150 in state.paths and t >= 0.01:
+            raise RuntimeError("criterion failed in the second lane")
+        return np.zeros(len(state.paths), bool)
+
+    with pytest.raises(RuntimeError, match="second lane"):
+        pm.simulate(dip, **kw, lanes=2, stop=failing)
+    ctrl = pm.controllers.make("state_feedback", dip)
+    with pytest.raises(pm.PostureError, match="controller by name"):
+        pm.simulate(dip, ctrl, **kw, lanes=2)
+    assert pm.simulate(dip, ctrl, **kw).metadata["n_paths"] == 200  # an object: one lane
+    with pytest.raises(pm.PostureError, match="lanes must be an integer"):
+        pm.simulate(dip, **kw, lanes=0)
+
+
+@pytest.mark.parametrize("name", ["dip_platform", "stance3d"])
+def test_direct_joint_forces_equal_actuated_stepping(name, monkeypatch):
+    """Plain joint motors: the engine writes ``gear * ctrl`` into ``qfrc_applied`` with
+    MuJoCo's actuation stage off; stepping through the actuators instead gives the same
+    bits, at the physics rate and in rollouts between control updates."""
+    import posture_mj.lane as lane
+    from posture_mj.layout import direct_joint_forces
+
+    model = pm.load_model(name)
+    dofs, gear = direct_joint_forces(model.mjmodel)
+    assert dofs == slice(0, model.mjmodel.nv)
+    assert np.array_equal(gear, model.mjmodel.actuator_gear[:, 0])
+    kw = dict(duration=0.05 if name == "dip_platform" else 0.2, n_paths=4, seed=1,
+              progress=False)
+    if name == "dip_platform":
+        kw["perturbation"] = WHITE
+    runs = []
+    for direct in (True, False):
+        if not direct:
+            monkeypatch.setattr(lane, "direct_joint_forces", lambda m: None)
+        for rate in (None, 1000.0 if name == "dip_platform" else 200.0):
+            runs.append(pm.simulate(model, **kw, control_rate=rate))
+    for a, b in zip(runs[:2], runs[2:], strict=True):
+        assert np.array_equal(a.qpos, b.qpos) and np.array_equal(a.ctrl, b.ctrl)
+        assert np.array_equal(a.final_qvel, b.final_qvel)
+
+
+def test_direct_joint_forces_only_for_plain_joint_motors():
+    from posture_mj.layout import direct_joint_forces
+
+    for change in ("ctrlrange", "gain", "damping", "position"):
+        spec = pm.load_model("dip_platform").spec()
+        act = spec.actuators[1]
+        if change == "ctrlrange":
+            act.ctrllimited, act.ctrlrange = 1, [-100.0, 100.0]
+        elif change == "gain":
+            act.gainprm = [2.0] + [0.0] * 9
+        elif change == "damping":
+            act.damping = [0.5, 0.0, 0.0]
+        else:
+            act.set_to_position(kp=10.0)
+        assert direct_joint_forces(spec.compile()) is None, change
 
 
 @pytest.mark.parametrize("name", ["dip_platform", "torso", "stance3d"])

@@ -1,0 +1,497 @@
+"""One lane of a rollout: a group of paths stepped by one :class:`mujoco.batch.Batch`.
+
+:func:`posture_mj.simulate` splits its paths into lanes (usually one; two on a multi-core
+machine for large batches, :func:`choose_lanes`) and runs each lane in its own thread.  A lane
+holds its own batch, controller, random streams and bookkeeping and writes its rows of the
+shared records; lanes never touch each other's data.  MuJoCo releases the GIL while it steps,
+so one lane's Python (controller, noise, records) runs while the other lane's simulations are
+stepped: on two cores the per-step Python is hidden behind the physics instead of added to it.
+
+Path of data through a lane (see ARCHITECTURE.md):
+
+1. the replicated model (``layout``) with the stages it has nothing for disabled, and, for
+   plain joint motors, the actuation stage too (the lane writes the motors' generalised forces
+   into ``qfrc_applied`` itself, ``layout.direct_joint_forces``);
+2. per block of physics steps, the prescribed base accelerations and the controller's white
+   noise are drawn at once into a ``(steps, rows, nu)`` array of additive controls;
+3. per event (sample or control update): at a sample the state is recorded and checked
+   (non-finite/huge, fall criterion, user ``stop``: such paths are stopped and parked); at a
+   control update the controller maps the lane's states to joint controls (held until the next
+   update; a non-finite or huge output stops its path before MuJoCo sees it); then the steps to
+   the next event run with ``ctrl = held + block[k]``: one ``batch.step()`` per physics step,
+   or one ``batch.rollout`` in C when events are several steps apart.
+
+Every operation on a path's data is elementwise or fixed-order and its random numbers depend
+only on ``(seed, path)``, so a path's trajectory does not depend on the lanes, the replicas,
+the thread count or the chunking.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from . import streams
+from .controllers import Controller, SimState
+from .errors import PostureError
+from .layout import choose_replicas, direct_joint_forces, replicated_model, skip_absent_stages
+from .linalg import apply_matrix, columns
+from .mjwarnings import CapturedWarnings
+from .models import PostureModel
+from .perturbations import Perturbation
+from .progress import Progress
+
+#: Physics steps drawn and stepped per block (rounded to whole sample/control periods).
+BLOCK_STEPS = 2000
+
+#: The state of a simulation a rollout segment can be repeated from (the engine's models have
+#: no activations, mocap bodies, plugins or user data; ``act`` is kept for models that do).
+_SNAPSHOT = ("time", "qpos", "qvel", "act", "qacc_warmstart")
+
+#: ``Trajectory.end_reason`` of a path that ran the whole duration.
+COMPLETED = "completed"
+#: ``Trajectory.end_reason`` of a path MuJoCo reset (non-finite or huge state or controls).
+UNSTABLE = "unstable: non-finite or huge state"
+#: States beyond this magnitude count as diverged (MuJoCo's own bound, mjMAXVAL).
+HUGE = 1e10
+
+#: Paths a lane should have at least per unit of a replica's size ``nv`` before a rollout is
+#: split into two lanes (below this the physics per step is too short to hide the Python).
+LANE_MIN_PATH_DOFS = 240
+
+
+def choose_lanes(model: PostureModel, n_paths: int, n_threads: int) -> int:
+    """Lanes for ``n_paths`` paths on ``n_threads`` threads: 2 when there are at least two
+    threads and each lane gets enough physics per step to hide the other's Python
+    (``LANE_MIN_PATH_DOFS`` path-dofs, e.g. 80 DIP paths or 30 stance3d paths), else 1."""
+    if n_threads < 2 or n_paths < 2:
+        return 1
+    return 2 if n_paths * model.mjmodel.nv >= 2 * LANE_MIN_PATH_DOFS else 1
+
+
+@dataclass
+class RolloutSpec:
+    """What every lane of one rollout shares (validated by :func:`posture_mj.simulate`)."""
+
+    model: PostureModel
+    dt: float
+    n_steps: int
+    sample_every: int
+    ctrl_every: int
+    seed: int
+    perturbation: Perturbation | None
+    fall_angle: float | None
+    stop: Callable[[float, SimState], np.ndarray] | None
+    warns: CapturedWarnings
+    abort: threading.Event
+
+    @property
+    def n_samples(self) -> int:
+        return self.n_steps // self.sample_every
+
+
+class Lane:
+    """Paths ``path_ids`` of a rollout (initial rows ``qpos0``/``qvel0``), stepped by one
+    batch of ``n_threads`` threads with ``replicas`` paths per simulation (None: choose),
+    driven by ``controller``; records go into ``records`` (``qpos``, ``qvel``, ``ctrl``,
+    ``acc``: the lane's ``(n, n_samples, ...)`` rows of the rollout's arrays)."""
+
+    def __init__(self, spec: RolloutSpec, path_ids: np.ndarray, qpos0: np.ndarray,
+                 qvel0: np.ndarray, controller: Controller, n_threads: int,
+                 replicas: int | None, records: dict[str, np.ndarray]) -> None:
+        self.spec = spec
+        model = spec.model
+        self.path_ids = path_ids
+        self.n = n = len(path_ids)
+        self.ctrl_obj = controller
+        if replicas is None:
+            replicas = choose_replicas(model, n, n_threads)
+        self.replicas = replicas = int(min(replicas, n))
+        self.nsim = nsim = -(-n // replicas)
+        self.n_rows = n_rows = nsim * replicas  # paths plus padding replicas
+        mjm = copy.copy(replicated_model(model, replicas))
+        mjm.opt.timestep = spec.dt
+        # a reset would restart every replica of a simulation: the lane stops diverged paths
+        mjm.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+        skip_absent_stages(mjm)  # no springs, dampers or constraints: skip their stages
+        # plain joint motors: the lane writes their generalised forces gear * ctrl into
+        # qfrc_applied itself and MuJoCo's actuation stage is skipped (same numbers)
+        self.direct = direct_joint_forces(model.mjmodel)
+        if self.direct is not None:
+            mjm.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+        self.mjm = mjm
+        nq, nv, nu = model.mjmodel.nq, model.mjmodel.nv, model.mjmodel.nu
+        self.nq, self.nv, self.nu = nq, nv, nu
+        self.home_q, self.home_v = _home_rows(model)
+
+        self.batch = batch = mujoco.batch.Batch(mjm, nsim=nsim, nthread=int(min(n_threads, nsim)))
+        batch.reset()
+        # live (n_sim, replicas, ...) views of the batch's state rows
+        self.q3 = batch.bind("qpos").reshape(nsim, replicas, nq)
+        self.v3 = batch.bind("qvel").reshape(nsim, replicas, nv)
+        # the simulation's input: ctrl, or with direct forces the qfrc_applied they make
+        n_in = nu if self.direct is None else nv
+        drive = batch.bind("ctrl" if self.direct is None else "qfrc_applied")
+        self.c3 = drive.reshape(nsim, replicas, n_in)
+        pad = n_rows - n
+        self.q3[...] = np.concatenate([qpos0, np.repeat(self.home_q, pad, 0)]).reshape(
+            self.q3.shape)
+        self.v3[...] = np.concatenate([qvel0, np.repeat(self.home_v, pad, 0)]).reshape(
+            self.v3.shape)
+        with spec.warns:
+            batch.forward()
+        # one path per simulation, or one simulation: the bound arrays reshape to live
+        # per-path arrays; else copies, refreshed before the controller and the records
+        self.live = replicas == 1 or nsim == 1
+        if self.live:
+            self.qpos, self.qvel = self.q3.reshape(n_rows, nq), self.v3.reshape(n_rows, nv)
+            if not (np.shares_memory(self.qpos, self.q3) and np.shares_memory(self.qvel, self.v3)):
+                raise PostureError("internal: the batch's state rows are not contiguous")
+        else:
+            self.qpos, self.qvel = np.empty((n_rows, nq)), np.empty((n_rows, nv))
+        self.rec = records
+
+        base = model.base
+        self.base_cols, self.joint_cols = columns(base.actuator_ids), columns(
+            model.joint_actuators)
+        controller.reset(n)
+        noise_b = controller.noise_matrix(spec.dt)
+        if noise_b is not None:
+            noise_b = np.asarray(noise_b, dtype=float)
+            if noise_b.ndim != 2 or noise_b.shape[0] != len(model.joint_actuators):
+                raise PostureError(
+                    f"controller noise matrix must have {len(model.joint_actuators)} rows")
+            if not noise_b.any():
+                noise_b = None
+        self.noise_b = noise_b
+        written = set()  # the columns of ``add`` every block overwrites (others are zeroed)
+        if spec.perturbation is not None:
+            written |= {int(a) for a in base.actuator_ids}
+        if noise_b is not None:
+            written |= {int(a) for a in model.joint_actuators}
+        self.writes_all = written == set(range(nu)) and n_rows == n
+        self.platform_streams = streams.PathStreams(spec.seed, path_ids, streams.PLATFORM)
+        self.ctrl_streams = streams.PathStreams(spec.seed, path_ids, streams.CONTROLLER)
+
+        period = math.lcm(spec.sample_every, spec.ctrl_every)
+        self.block = block = max(period, (BLOCK_STEPS // period) * period)
+        self.add = np.zeros((block, n_rows, nu))
+        self.acc = np.zeros((block, n, base.n))
+        self.held = np.zeros((n_rows, nu))
+        self.add4 = self.add.reshape(block, nsim, replicas, nu)
+        self.held3 = self.held.reshape(nsim, replicas, nu)
+        self.state = SimState(t=0.0, qpos=self.qpos[:n], qvel=self.qvel[:n], batch=batch,
+                              paths=path_ids)
+        self.end_step = np.full(n, spec.n_steps)  # the step at which a path was stopped
+        self.dead = np.zeros(n_rows, bool)
+        self.dead[n:] = True  # padding replicas carry no path
+        self.any_dead = bool(self.dead.any())
+        self.stepping: np.ndarray | None = None if n_rows == n else np.arange(nsim)
+        self.reasons = [COMPLETED] * n
+        self.end_time = np.full(n, spec.n_steps * spec.dt)  # when a path fell or diverged
+        self.kept_sample = np.zeros(n, bool)  # the sample at end_time recorded (no control)
+        coords = model.coordinates
+        self.angle_cols = [coords.state_names.index(c) for c in coords.coordinate_names]
+        self.angle_joints = columns(coords.qpos_ids)
+        self.angle_gain = float(np.abs(coords.matrix).sum(axis=1).max())
+
+        # physics steps between events (samples, control updates): stepped in C by a rollout
+        seg = math.gcd(spec.sample_every, spec.ctrl_every)
+        if mjm.nmocap or mjm.nuserdata or mjm.npluginstate:
+            seg = 1  # state a snapshot would miss: no rollouts
+        self.seg = seg
+        self.ctl4 = np.zeros((nsim, seg, replicas, nu))  # controls of a segment
+        if self.direct is None:
+            self.ctl = self.ctl4.reshape(nsim, seg, replicas * nu)
+            self.control_spec, self.f4 = mujoco.mjtState.mjSTATE_CTRL, self.ctl4
+        else:
+            self.ctl = np.zeros((nsim, seg, replicas * nv))  # their generalised forces
+            self.control_spec = mujoco.mjtState.mjSTATE_QFRC_APPLIED
+            self.f4 = self.ctl.reshape(nsim, seg, replicas, nv)
+        # what one physics step adds to ``held`` and where the sum goes: ctrl; or with direct
+        # forces, when every joint actuator has gear 1 (the base columns of ``held`` are
+        # zero), ``held + gear add`` equals ``gear (held + add)`` exactly, so the block's
+        # additive controls are scaled to forces once per block and a step costs one add
+        self.c_step = np.zeros((nsim, replicas, nu))  # controls of one step (direct forces)
+        self.prescaled = self.direct is not None and bool(
+            (self.direct[1][model.joint_actuators] == 1.0).all())
+        self.add_f = np.zeros_like(self.add) if self.prescaled else self.add
+        self.add_f4 = self.add_f.reshape(self.add4.shape)
+        if self.direct is None:
+            self.in_view, self.seg_view = self.c3, self.ctl4
+        else:
+            self.in_view = self.c3[..., self.direct[0]]
+            self.seg_view = self.f4[..., self.direct[0]] if self.prescaled else self.ctl4
+        self.sim_time = batch.bind("time")
+        self.snapshot = {f: batch.bind(f) for f in _SNAPSHOT}  # a rollout's start state
+        self.saved = {f: np.empty_like(a) for f, a in self.snapshot.items()}
+
+    # -- state copies and checks --------------------------------------------------------
+
+    def refresh(self) -> None:
+        """Copy the batch's states into the per-path arrays (replicated layouts only)."""
+        if not self.live:
+            np.copyto(self.qpos.reshape(self.q3.shape), self.q3)
+            np.copyto(self.qvel.reshape(self.v3.shape), self.v3)
+
+    def watch(self, step: int) -> None:
+        """Stop paths whose state is non-finite or huge (MuJoCo's automatic reset is off) or,
+        with ``fall_angle``, whose paper angles passed it: their replica is parked at home with
+        zero controls; records end at the failing sample (a fall's sample is kept)."""
+        spec, n, dead = self.spec, self.n, self.dead
+        fall_angle, stop = spec.fall_angle, spec.stop
+        rows_q, rows_v = self.qpos[:n], self.qvel[:n]
+        # fast path (no path ends): all states finite and below HUGE, and a bound on every
+        # paper angle, (max row sum of |P|) * max |joint angle|, below fall_angle
+        if stop is None and (rows_q.max() < HUGE and rows_q.min() > -HUGE
+                             and rows_v.max() < HUGE and rows_v.min() > -HUGE):
+            if fall_angle is None:
+                return
+            joints = rows_q[:, self.angle_joints]
+            if self.angle_gain * max(joints.max(), -joints.min()) * (1 + 1e-9) < fall_angle:
+                return
+        bad = ~(np.isfinite(rows_q).all(1) & np.isfinite(rows_v).all(1)
+                & (np.abs(rows_q) < HUGE).all(1) & (np.abs(rows_v) < HUGE).all(1)) & ~dead[:n]
+        fell = np.zeros(n, bool)
+        by_user = np.zeros(n, bool)
+        dt = spec.dt
+        if stop is not None:
+            self.state.t = step * dt
+            mask = np.asarray(stop(self.state.t, self.state), dtype=bool).reshape(-1)
+            if mask.shape != (n,):
+                raise PostureError(f"stop criterion must return {n} booleans, got {mask.shape}")
+            by_user = mask & ~bad & ~dead[:n]
+        coords = spec.model.coordinates
+        angles = np.zeros((n, len(self.angle_cols)))
+        if fall_angle is not None:
+            with np.errstate(invalid="ignore"):
+                angles = np.abs(coords.paper_state(rows_q, rows_v)[:, self.angle_cols])
+                fell = (angles > fall_angle).any(1) & ~bad & ~dead[:n]
+        fell |= by_user
+        if not (bad.any() or fell.any()):
+            return
+
+        def why(i: int) -> str:
+            if by_user[i]:
+                return f"stopped by criterion at t = {step * dt:.6g} s"
+            if fell[i]:
+                worst = int(np.argmax(angles[i]))
+                return (f"fell: |{coords.coordinate_names[worst]}| > {fall_angle:.4g} rad at "
+                        f"t = {step * dt:.6g} s")
+            said = spec.warns.about_replica(i % self.replicas)
+            return UNSTABLE if said is None else f"{UNSTABLE} (MuJoCo: {said})"
+
+        rows = np.nonzero(bad | fell)[0]
+        self.end_paths(step, rows, why, fell[rows])
+
+    def check_controls(self, step: int) -> None:
+        """Stop paths whose controller output is non-finite or huge before MuJoCo sees it:
+        MuJoCo zeroes the controls of a whole simulation, so of every replica, when one is
+        bad.  The step's state is kept (a sample then records it, with no control)."""
+        n = self.n
+        rows = np.nonzero(~(np.abs(self.held[:n]) < HUGE).all(1) & ~self.dead[:n])[0]
+        msg = f"unstable: controller output non-finite or huge at t = {step * self.spec.dt:.6g} s"
+        self.end_paths(step, rows, lambda i: msg,
+                       np.full(len(rows), step % self.spec.sample_every == 0))
+
+    def end_paths(self, step: int, rows: np.ndarray, why: Callable[[int], str],
+                  kept: np.ndarray) -> None:
+        """End paths ``rows`` at ``step``: their replicas are parked at home with zero
+        controls; records end at that step (``kept``: the step's sample is kept, without its
+        control, which was not applied)."""
+        if not len(rows):
+            return
+        r = self.replicas
+        for i, keep in zip(rows, kept, strict=True):
+            self.end_step[i] = min(step + 1 if keep else step, self.spec.n_steps)
+            self.end_time[i] = step * self.spec.dt
+            self.kept_sample[i] = keep
+            self.reasons[i] = why(int(i))
+            self.q3[i // r, i % r] = self.home_q[0]
+            self.v3[i // r, i % r] = self.home_v[0]
+        self.dead[rows] = True
+        self.any_dead = True
+        self.held[self.dead] = 0.0
+        self.add[:, self.dead] = 0.0  # parked replicas get no noise or base motion
+        self.add_f[:, self.dead] = 0.0
+        self.refresh()
+        live = ~self.dead.reshape(self.nsim, r).all(1)
+        self.stepping = None if live.all() else np.nonzero(live)[0]
+
+    # -- stepping -------------------------------------------------------------------------
+
+    def drive_step(self, j: int) -> None:
+        """Inputs of physics step ``j`` of the block: ``ctrl = held + add[j]``, or with
+        direct forces the generalised forces ``gear * ctrl``."""
+        if self.direct is None or self.prescaled:
+            np.add(self.add_f4[j], self.held3, out=self.in_view)
+        else:
+            np.add(self.add4[j], self.held3, out=self.c_step)
+            np.multiply(self.c_step, self.direct[1], out=self.in_view)
+
+    def advance(self, j: int) -> None:
+        """Steps ``j .. j + seg - 1`` of the block as one ``Batch.rollout`` (controls
+        ``held + add``).  A rollout stops a simulation whose warning counters rise (a
+        diverging replica); such a simulation is stepped again from its saved state one
+        ``mj_step`` at a time, as at the physics rate, so its other replicas continue
+        unaffected and every layout gives the same numbers."""
+        stepping, seg = self.stepping, self.seg
+        if stepping is not None and not len(stepping):
+            return
+        np.add(self.add_f4[j:j + seg].transpose(1, 0, 2, 3), self.held3[:, None],
+               out=self.seg_view)
+        if self.direct is not None and not self.prescaled:
+            np.multiply(self.ctl4, self.direct[1], out=self.f4[..., self.direct[0]])
+        for f, a in self.snapshot.items():
+            np.copyto(self.saved[f], a)
+        sims = np.arange(self.nsim) if stepping is None else stepping
+        self.batch.rollout(seg, control=self.ctl if stepping is None else self.ctl[stepping],
+                           record=(), ids=stepping, control_spec=int(self.control_spec))
+        late = self.sim_time[sims] < self.saved["time"][sims] + (seg - 0.5) * self.spec.dt
+        for sim in sims[late]:
+            for f, a in self.snapshot.items():
+                a[sim] = self.saved[f][sim]
+            for k in range(seg):
+                self.c3[sim] = self.f4[sim, k]
+                self.batch.step([int(sim)])
+
+    def _draw_block(self, start: int, nb: int) -> None:
+        """Base accelerations and controller noise of steps ``start .. start + nb - 1``."""
+        spec, n, add = self.spec, self.n, self.add
+        if not self.writes_all:
+            add[:nb] = 0.0
+        if spec.perturbation is not None:
+            base = spec.model.base
+            t_block = (start + np.arange(nb)) * spec.dt
+            self.acc[:nb] = spec.perturbation.acceleration(
+                t_block, spec.dt, base.names, self.platform_streams, self.path_ids)
+            add[:nb, :n, self.base_cols] = base.controls(self.acc[:nb])
+        if self.noise_b is not None:
+            xi = self.ctrl_streams.standard_normal(nb, self.noise_b.shape[1])
+            if isinstance(self.joint_cols, slice):  # straight into the (zeroed) joint columns
+                apply_matrix(xi, self.noise_b, out=add[:nb, :n, self.joint_cols])
+            else:
+                add[:nb, :n, self.joint_cols] = apply_matrix(xi, self.noise_b)
+        if self.any_dead:
+            add[:nb, self.dead] = 0.0
+        if self.prescaled:
+            assert self.direct is not None
+            np.multiply(add[:nb], self.direct[1], out=self.add_f[:nb])
+
+    def run(self, bar: Progress | None = None) -> None:
+        """Step the whole duration (MuJoCo's warnings are captured by the caller)."""
+        spec, n = self.spec, self.n
+        dt, sample_every, ctrl_every = spec.dt, spec.sample_every, spec.ctrl_every
+        rec_qpos, rec_qvel = self.rec["qpos"], self.rec["qvel"]
+        rec_ctrl, rec_acc = self.rec["ctrl"], self.rec["acc"]
+        held, held_flat, add, acc = self.held, self.held.reshape(-1), self.add, self.acc
+        joint_cols, ctrl_obj, state, batch = self.joint_cols, self.ctrl_obj, self.state, self.batch
+        replicated = not self.live
+        # one dot product (NaN, inf and |u| >= HUGE all fail it); OpenBLAS runs it on this
+        # thread up to 10000 entries, beyond that max/min (BLAS threads would spin on the
+        # cores MuJoCo steps on)
+        if held_flat.size <= 10000:
+            def bounded(u: np.ndarray) -> bool:
+                return bool(np.dot(u, u) < HUGE * HUGE)
+        else:
+            def bounded(u: np.ndarray) -> bool:
+                return bool(u.max() < HUGE and u.min() > -HUGE)
+        for start in range(0, spec.n_steps, self.block):
+            if spec.abort.is_set():  # another lane failed: stop early
+                return
+            nb = min(self.block, spec.n_steps - start)
+            self._draw_block(start, nb)
+            for j in range(0, nb, self.seg):
+                step = start + j
+                sample = step % sample_every == 0
+                control = step % ctrl_every == 0
+                if replicated and (sample or control):
+                    self.refresh()
+                if sample:
+                    s = step // sample_every
+                    rec_qpos[:, s] = self.qpos[:n]
+                    rec_qvel[:, s] = self.qvel[:n]
+                    self.watch(step)
+                if control:
+                    state.t = step * dt
+                    state.base_acc = acc[j]
+                    held[:n, joint_cols] = ctrl_obj(state.t, state)
+                    if self.any_dead:
+                        held[self.dead] = 0.0
+                    if not bounded(held_flat):  # NaN, inf or huge
+                        self.check_controls(step)
+                if sample:
+                    np.add(held[:n], add[j, :n], out=rec_ctrl[:, s])
+                    rec_acc[:, s] = acc[j]
+                if self.seg > 1:
+                    self.advance(j)
+                    continue
+                self.drive_step(j)
+                if self.stepping is None:
+                    batch.step()
+                elif len(self.stepping):
+                    batch.step(self.stepping)
+            if bar is not None:
+                bar.update(nb)
+        self.refresh()
+        self.watch(spec.n_steps)
+
+    def final_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The lane's paths' ``qpos`` and ``qvel`` at the end (rows of stopped paths NaN)."""
+        ended = np.array([r != COMPLETED for r in self.reasons])[:, None]
+        return (np.where(ended, np.nan, self.qpos[:self.n]),
+                np.where(ended, np.nan, self.qvel[:self.n]))
+
+
+def _home_rows(model: PostureModel) -> tuple[np.ndarray, np.ndarray]:
+    """``(1, nq)`` and ``(1, nv)`` state of the ``home`` keyframe (the model's defaults)."""
+    m = model.mjmodel
+    data = mujoco.MjData(m)
+    key = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home")
+    if key >= 0:
+        mujoco.mj_resetDataKeyframe(m, data, key)
+    return data.qpos[None].copy(), data.qvel[None].copy()
+
+
+def run_lanes(lanes: list[Lane], bar: Progress, abort: threading.Event) -> None:
+    """Run ``lanes`` concurrently, the first in this thread (it drives the progress bar), the
+    others in threads of their own; the first error of any lane is raised after all have
+    stopped (the others stop at their next block)."""
+    errors: list[BaseException] = []
+
+    def go(lane: Lane, progress: Progress | None) -> None:
+        try:
+            lane.run(progress)
+        except BaseException as exc:  # re-raised in the caller
+            errors.append(exc)
+            abort.set()
+
+    threads = [threading.Thread(target=go, args=(lane, None), daemon=True,
+                                name=f"posture-mj lane {i + 1}")
+               for i, lane in enumerate(lanes[1:])]
+    for t in threads:
+        t.start()
+    try:
+        go(lanes[0], bar)
+    finally:  # also on Ctrl-C: the other lanes stop at their next block
+        if errors:
+            abort.set()
+        for t in threads:
+            while t.is_alive():
+                try:
+                    t.join()
+                except KeyboardInterrupt:
+                    abort.set()
+                    raise
+    if errors:
+        raise errors[0]
+
+
+__all__ = ["COMPLETED", "HUGE", "UNSTABLE", "Lane", "RolloutSpec", "choose_lanes", "run_lanes"]
