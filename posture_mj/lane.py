@@ -33,6 +33,7 @@ import math
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import mujoco.batch
@@ -131,7 +132,17 @@ class Lane:
         self.nq, self.nv, self.nu = nq, nv, nu
         self.home_q, self.home_v = _home_rows(model)
 
-        self.batch = batch = mujoco.batch.Batch(mjm, nsim=nsim, nthread=int(min(n_threads, nsim)))
+        # physics steps between events (samples, control updates): stepped in C by a rollout
+        seg = math.gcd(spec.sample_every, spec.ctrl_every)
+        if mjm.nmocap or mjm.nuserdata or mjm.npluginstate:
+            seg = 1  # state a snapshot would miss: no rollouts
+        self.seg = seg
+        if nsim == 1 and seg == 1:
+            # one simulation stepped every physics step on this thread: one MjData
+            self.batch = batch = SingleSimulation(mjm)
+        else:
+            self.batch = batch = mujoco.batch.Batch(mjm, nsim=nsim,
+                                                    nthread=int(min(n_threads, nsim)))
         batch.reset()
         # live (n_sim, replicas, ...) views of the batch's state rows
         self.q3 = batch.bind("qpos").reshape(nsim, replicas, nq)
@@ -202,11 +213,6 @@ class Lane:
         self.angle_joints = columns(coords.qpos_ids)
         self.angle_gain = float(np.abs(coords.matrix).sum(axis=1).max())
 
-        # physics steps between events (samples, control updates): stepped in C by a rollout
-        seg = math.gcd(spec.sample_every, spec.ctrl_every)
-        if mjm.nmocap or mjm.nuserdata or mjm.npluginstate:
-            seg = 1  # state a snapshot would miss: no rollouts
-        self.seg = seg
         self.ctl4 = np.zeros((nsim, seg, replicas, nu))  # controls of a segment
         if self.direct is None:
             self.ctl = self.ctl4.reshape(nsim, seg, replicas * nu)
@@ -229,9 +235,10 @@ class Lane:
         else:
             self.in_view = self.c3[..., self.direct[0]]
             self.seg_view = self.f4[..., self.direct[0]] if self.prescaled else self.ctl4
-        self.sim_time = batch.bind("time")
-        self.snapshot = {f: batch.bind(f) for f in _SNAPSHOT}  # a rollout's start state
-        self.saved = {f: np.empty_like(a) for f, a in self.snapshot.items()}
+        if seg > 1:  # rollouts: the state a rollout starts from, to repeat one
+            self.sim_time = batch.bind("time")
+            self.snapshot = {f: batch.bind(f) for f in _SNAPSHOT}
+            self.saved = {f: np.empty_like(a) for f, a in self.snapshot.items()}
 
     # -- state copies and checks --------------------------------------------------------
 
@@ -448,6 +455,41 @@ class Lane:
         ended = np.array([r != COMPLETED for r in self.reasons])[:, None]
         return (np.where(ended, np.nan, self.qpos[:self.n]),
                 np.where(ended, np.nan, self.qvel[:self.n]))
+
+
+class SingleSimulation:
+    """What a lane uses of :class:`mujoco.batch.Batch` (``reset``, ``bind``, ``forward``,
+    ``step``), for one simulation stepped at every physics step on the calling thread: one
+    ``MjData`` and ``mj_step`` (which releases the GIL), without the batch's state-row copies
+    and thread pool (a single stance3d path runs about 10% faster).  Bound fields are live
+    ``(1, ...)`` views of the ``MjData``; ``mj_step`` computes what ``Batch.step`` computes
+    (the same integration state, bit-identical trajectories: ``tests/test_engine.py``).
+    Controllers see it as ``SimState.batch``.
+    """
+
+    nsim = 1
+    nthread = 1
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.model = model
+        self.data = mujoco.MjData(model)
+
+    def reset(self) -> None:
+        mujoco.mj_resetData(self.model, self.data)
+        mujoco.mj_forward(self.model, self.data)
+
+    def bind(self, name: str) -> np.ndarray:
+        field = getattr(self.data, name)
+        if not isinstance(field, np.ndarray):
+            raise PostureError(f"SingleSimulation binds array fields only, not {name!r}")
+        return field[None]
+
+    def forward(self) -> None:
+        mujoco.mj_forward(self.model, self.data)
+
+    def step(self, ids: Any = None) -> None:
+        if ids is None or len(ids):
+            mujoco.mj_step(self.model, self.data)
 
 
 def _home_rows(model: PostureModel) -> tuple[np.ndarray, np.ndarray]:

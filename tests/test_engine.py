@@ -316,6 +316,32 @@ def test_engine_steps_are_plain_mj_step_on_the_model(name):
             assert np.array_equal(d.qvel, tr.qvel[p, k + 1]), (p, k)
 
 
+@pytest.mark.parametrize("name", ["dip_platform", "stance3d"])
+def test_one_simulation_on_one_mjdata_equals_the_batch(name, monkeypatch):
+    """One simulation controlled every physics step runs on one ``MjData``
+    (``lane.SingleSimulation``), others on ``mujoco.batch.Batch``: the same numbers."""
+    from posture_mj.lane import Lane, SingleSimulation
+
+    model = pm.load_model(name)
+    kw = dict(duration=0.1, seed=2, progress=False, n_threads=2)
+    if name == "dip_platform":
+        kw["perturbation"] = WHITE
+    made = []
+    original = Lane.__init__
+
+    def spy(self, *args, **kwargs):
+        original(self, *args, **kwargs)
+        made.append(type(self.batch))
+
+    monkeypatch.setattr(Lane, "__init__", spy)
+    one = pm.simulate(model, **kw, paths=[1])
+    three = pm.simulate(model, **kw, n_paths=3, replicas=1)
+    assert made[0] is SingleSimulation and made[1] is not SingleSimulation
+    assert np.array_equal(one.qpos[0], three.qpos[1])
+    assert np.array_equal(one.ctrl[0], three.ctrl[1])
+    assert np.array_equal(one.final_qvel[0], three.final_qvel[1])
+
+
 def test_skipped_stages_are_only_those_with_nothing_to_compute():
     from posture_mj.layout import skip_absent_stages
 
