@@ -12,8 +12,9 @@ Path of data through one rollout (see ARCHITECTURE.md):
 3. in a lane, per block of physics steps, the base accelerations and the controller's white
    noise are drawn at once; per event (sample or control update) the state is recorded and
    checked, the controller maps the lane's states to joint controls, and the steps to the
-   next event run in C (``Batch.step`` or ``Batch.rollout``, GIL released) while MuJoCo's
-   warnings are captured;
+   next event run in C (``mj_step`` on one ``MjData`` for a lone simulation controlled every
+   step, else ``Batch.step`` or ``Batch.rollout``; the GIL released) while MuJoCo's warnings
+   are captured;
 4. the records become a :class:`~posture_mj.trajectory.Trajectory`, with the paper's
    coordinates computed through the model's coordinate map.
 

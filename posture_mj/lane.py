@@ -18,8 +18,11 @@ Path of data through a lane (see ARCHITECTURE.md):
    (non-finite/huge, fall criterion, user ``stop``: such paths are stopped and parked); at a
    control update the controller maps the lane's states to joint controls (held until the next
    update; a non-finite or huge output stops its path before MuJoCo sees it); then the steps to
-   the next event run with ``ctrl = held + block[k]``: one ``batch.step()`` per physics step,
-   or one ``batch.rollout`` in C when events are several steps apart.
+   the next event run with ``ctrl = held + block[k]``: one ``batch.step()`` per physics step
+   (``mj_step`` on one ``MjData`` when the lane has one simulation, :class:`SingleSimulation`),
+   or one ``batch.rollout`` in C when events are several steps apart.  MuJoCo's warnings from
+   every lane go to one :class:`~posture_mj.mjwarnings.CapturedWarnings`, attributed by
+   replica index as for one lane.
 
 Every operation on a path's data is elementwise or fixed-order and its random numbers depend
 only on ``(seed, path)``, so a path's trajectory does not depend on the lanes, the replicas,
