@@ -82,6 +82,8 @@ MODEL_DEFAULTS: dict[str, dict[str, Any]] = {
 #: on a private ``mujoco.batch.Batch`` (same bits, see :meth:`ManifoldPD.solver_torques`).
 SERIAL_PATHS = 1
 
+_STAGE_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
+
 #: Random stream of the disturbance phases (beside the engine's platform/controller streams).
 DISTURBANCE_STREAM = 10
 
@@ -298,11 +300,11 @@ class ManifoldPD(Controller):
             self._serial_data = (d, d.qpos, d.qvel, d.ctrl, d.qfrc_applied, d.qfrc_applied[o],
                                  d.qfrc_gravcomp[o], d.qfrc_constraint[o])
         d, qpos, qvel, ctrl, applied, applied_o, grav_o, cons_o = self._serial_data
-        hf, vel = self._hf_cols, int(mujoco.mjtStage.mjSTAGE_VEL)
+        hf, vel = self._hf_cols, _STAGE_VEL
         fq, fd = self._free_qpos_list, self._free_dofs_list
         rows, terms = self._fb_rows, self._fb_terms
         n = state.qpos.shape[0]
-        tau = np.empty((n, self.n_controls))
+        tau = np.empty((n, len(self.model.joint_actuators)))
         if acc is None:
             ctrl[:] = 0.0  # no base acceleration given (the only controls set here)
         for i in range(n):
@@ -317,12 +319,13 @@ class ManifoldPD(Controller):
                 ctrl[self._base_act] = acc[i]
             applied[hf] = fb  # the only non-zero entries (reset below)
             mujoco.mj_forward(m, d)
-            ti = grav_o + applied_o + cons_o
+            ti = tau[i]  # (grav + applied) + constraint, accumulated in place
+            np.add(grav_o, applied_o, out=ti)
+            ti += cons_o
             for _ in range(1, self.iterations):  # again with the corrected torque
                 np.subtract(ti, grav_o, out=applied_o)
                 mujoco.mj_forwardSkip(m, d, vel, 1)
                 ti += cons_o
-            tau[i] = ti
             applied_o[:] = 0.0
         return tau
 
