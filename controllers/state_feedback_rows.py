@@ -39,6 +39,7 @@ class RowStateFeedback(StateFeedback):
     """Batched ``T_i = -K_i (X_i - X_ref)`` with one gain matrix per batch row, plus noise."""
 
     name = "state_feedback_rows"
+    splittable = False  # gains belong to row positions of the whole batch: one lane
 
     def __init__(self, model: Any, gains: Any = None, noise_std: Any = 0.5,
                  setpoint: Any = None) -> None:

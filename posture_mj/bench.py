@@ -100,7 +100,8 @@ def _raw_layout(model, n_paths: int, n_steps: int, n_threads: int) -> Callable[[
     lanes = choose_lanes(model, n_paths, n_threads)
     lane_threads = max(1, n_threads // lanes)
     batches = []
-    for rows in np.array_split(np.arange(n_paths), lanes):
+    bounds = np.linspace(0, n_paths, lanes + 1).round().astype(int)  # as the engine splits
+    for rows in (np.arange(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True)):
         r = choose_replicas(model, len(rows), lane_threads)
         m = copy.copy(replicated_model(model, r))
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)

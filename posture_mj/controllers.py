@@ -20,6 +20,11 @@ subclasses :class:`Controller` (or provides the same attributes):
     The noise is added at every physics step even when the controller runs slower.
 ``describe() -> dict``
     JSON-serialisable name and parameters for metadata.
+``splittable`` (class attribute, default True)
+    Whether the engine may split the paths among lanes (:mod:`posture_mj.lane`): each lane
+    builds its own instance from the name and parameters and calls it with its own rows only.
+    False for a controller whose parameters belong to row positions of the whole batch
+    (``state_feedback_rows``); such a controller always runs in one lane.
 
 Registry
 --------
@@ -62,9 +67,13 @@ class SimState:
         Simulation time (s).
     qpos, qvel : numpy.ndarray
         ``(n_paths, nq)`` and ``(n_paths, nv)`` MuJoCo states of all paths.
-    batch : mujoco.batch.Batch
-        The batch being stepped, for model-based controllers that need ``M``, ``J`` ...
-        (``batch.forward()`` then bound derived fields).
+    batch : mujoco.batch.Batch or posture_mj.lane.SingleSimulation
+        The batch being stepped (a lane's), for model-based controllers that need ``M``,
+        ``J`` ... (``batch.forward()`` then bound derived fields).  A lone simulation stepped
+        every physics step is a ``SingleSimulation`` (one ``MjData``: ``reset``, ``bind``,
+        ``forward``, ``step``, ``get_data``, ``get_model``).  With plain joint motors the
+        engine applies their forces through ``qfrc_applied`` (``layout.direct_joint_forces``):
+        the batch's ``ctrl``, ``actuator_force`` and ``qfrc_actuator`` are then zero.
     paths : numpy.ndarray
         Global path indices of the rows (for per-path parameters).
     base_acc : numpy.ndarray or None
@@ -84,6 +93,8 @@ class Controller:
     """Base class of batched controllers (see the module docstring for the protocol)."""
 
     name: str = "controller"
+    #: Whether a rollout may split the paths among lanes (see the module docstring).
+    splittable: bool = True
 
     def __init__(self, model: Any) -> None:
         self.model = model

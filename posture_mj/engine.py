@@ -193,9 +193,10 @@ def simulate(
         Groups of paths stepped concurrently, each by its own batch in its own thread, so
         that one lane's Python (controller, noise, records) runs while MuJoCo steps the
         other's (:mod:`posture_mj.lane`); None chooses (2 for large batches on two or more
-        threads when the controller is given by name, else 1).  Each lane builds its own
-        controller, so ``lanes > 1`` needs the controller by name; ``stop`` is called per
-        lane with that lane's paths.  Results do not depend on it.
+        threads when the controller is given by name and no ``stop`` is given, else 1).  Each
+        lane builds its own controller, so ``lanes > 1`` needs the controller by name (and
+        one that is ``splittable``); with ``lanes > 1`` ``stop`` is called per lane, from the
+        lane's thread, with that lane's paths.  Results do not depend on it.
 
     Returns
     -------
@@ -247,13 +248,17 @@ def simulate(
     if replicas is not None and (isinstance(replicas, bool)
                                  or not isinstance(replicas, (int, np.integer)) or replicas < 1):
         raise PostureError(f"replicas must be an integer >= 1, got {replicas!r}")
-    if lanes is None:
-        lanes = choose_lanes(model, n, int(n_threads)) if by_name else 1
+    splittable = by_name and bool(getattr(ctrl_obj, "splittable", True))
+    if lanes is None:  # a user criterion sees all the paths at once unless lanes are asked for
+        lanes = choose_lanes(model, n, int(n_threads)) if splittable and stop is None else 1
     elif isinstance(lanes, bool) or not isinstance(lanes, (int, np.integer)) or lanes < 1:
         raise PostureError(f"lanes must be an integer >= 1, got {lanes!r}")
     elif lanes > 1 and not by_name:
         raise PostureError("lanes > 1 needs the controller by name (each lane builds its own "
                            "instance); a controller object runs in one lane")
+    elif lanes > 1 and not splittable:
+        raise PostureError(f"controller {ctrl_obj.name!r} cannot be split among lanes (its "
+                           "parameters belong to row positions); use lanes=1")
     lanes = int(min(lanes, n))
 
     base_state = None if perturbation is None else perturbation.initial_base_state(base.names, dt)
@@ -279,9 +284,11 @@ def simulate(
         runners.append(Lane(spec, path_ids[rows], qpos0[rows], qvel0[rows], ctrl_k,
                             lane_threads, replicas, {f: a[rows] for f, a in rec.items()}))
     bar = Progress(n_steps, f"simulate {model.name} x{n}", enabled=progress)
-    with warns:  # MuJoCo's instability warnings: kept and quoted in end_reason, not printed
-        run_lanes(runners, bar, spec.abort)
-    bar.close()
+    try:
+        with warns:  # MuJoCo's instability warnings: kept and quoted in end_reason, not printed
+            run_lanes(runners, bar, spec.abort)
+    finally:
+        bar.close()
 
     reasons = [r for lane in runners for r in lane.reasons]
     end_step = np.concatenate([lane.end_step for lane in runners])

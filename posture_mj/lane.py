@@ -295,11 +295,30 @@ class Lane:
                 worst = int(np.argmax(angles[i]))
                 return (f"fell: |{coords.coordinate_names[worst]}| > {fall_angle:.4g} rad at "
                         f"t = {step * dt:.6g} s")
-            said = spec.warns.about_replica(i % self.replicas)
+            # a message about this replica index, if this path's simulation warned
+            said = (spec.warns.about_replica(i % self.replicas)
+                    if self._warned(i // self.replicas) else None)
             return UNSTABLE if said is None else f"{UNSTABLE} (MuJoCo: {said})"
 
         rows = np.nonzero(bad | fell)[0]
         self.end_paths(step, rows, why, fell[rows])
+        # MuJoCo reports a kind of warning once per simulation: clear the counters of the
+        # simulations whose paths diverged, so that a later divergence there is reported too
+        for sim in np.unique(np.nonzero(bad)[0] // self.replicas):
+            self._clear_warnings(int(sim))
+
+    def _warned(self, sim: int) -> bool:
+        """Whether MuJoCo warned in simulation ``sim`` since its counters were cleared."""
+        if isinstance(self.batch, SingleSimulation):
+            return any(w.number for w in self.batch.data.warning)
+        return bool(self.batch.warning[sim, :, 0].any())
+
+    def _clear_warnings(self, sim: int) -> None:
+        if isinstance(self.batch, SingleSimulation):
+            for w in self.batch.data.warning:
+                w.number, w.lastinfo = 0, 0
+        else:
+            self.batch.warning[sim] = 0
 
     def check_controls(self, step: int) -> None:
         """Stop paths whose controller output is non-finite or huge before MuJoCo sees it:
@@ -424,6 +443,8 @@ class Lane:
                 control = step % ctrl_every == 0
                 if replicated and (sample or control):
                     self.refresh()
+                if sample and spec.abort.is_set():  # another lane failed (or Ctrl-C)
+                    return
                 if sample:
                     s = step // sample_every
                     rec_qpos[:, s] = self.qpos[:n]
@@ -494,6 +515,14 @@ class SingleSimulation:
         if ids is None or len(ids):
             mujoco.mj_step(self.model, self.data)
 
+    def get_model(self, sim: int = 0) -> mujoco.MjModel:
+        """A copy of the simulation's model (as :meth:`mujoco.batch.Batch.get_model`)."""
+        return copy.copy(self.model)
+
+    def get_data(self, sim: int = 0) -> mujoco.MjData:
+        """A copy of the simulation's ``MjData`` (as :meth:`mujoco.batch.Batch.get_data`)."""
+        return copy.copy(self.data)
+
 
 def _home_rows(model: PostureModel) -> tuple[np.ndarray, np.ndarray]:
     """``(1, nq)`` and ``(1, nv)`` state of the ``home`` keyframe (the model's defaults)."""
@@ -507,8 +536,8 @@ def _home_rows(model: PostureModel) -> tuple[np.ndarray, np.ndarray]:
 
 def run_lanes(lanes: list[Lane], bar: Progress, abort: threading.Event) -> None:
     """Run ``lanes`` concurrently, the first in this thread (it drives the progress bar), the
-    others in threads of their own; the first error of any lane is raised after all have
-    stopped (the others stop at their next block)."""
+    others in threads of their own; the first error of any lane (or a Ctrl-C) is raised
+    after all have stopped (the others stop at their next sample)."""
     errors: list[BaseException] = []
 
     def go(lane: Lane, progress: Progress | None) -> None:
@@ -521,20 +550,30 @@ def run_lanes(lanes: list[Lane], bar: Progress, abort: threading.Event) -> None:
     threads = [threading.Thread(target=go, args=(lane, None), daemon=True,
                                 name=f"posture-mj lane {i + 1}")
                for i, lane in enumerate(lanes[1:])]
-    for t in threads:
-        t.start()
+    started: list[threading.Thread] = []
     try:
+        for t in threads:
+            t.start()
+            started.append(t)
         go(lanes[0], bar)
-    finally:  # also on Ctrl-C: the other lanes stop at their next block
+    except BaseException:  # Ctrl-C while starting: the started lanes stop too
+        abort.set()
+        raise
+    finally:  # the other lanes stop at their next sample once abort is set
         if errors:
             abort.set()
-        for t in threads:
+        interrupted: BaseException | None = None
+        for t in started:
             while t.is_alive():
                 try:
                     t.join()
-                except KeyboardInterrupt:
-                    abort.set()
-                    raise
+                except KeyboardInterrupt as exc:  # stop the lanes and wait for them;
+                    abort.set()  # a second Ctrl-C leaves at once
+                    if interrupted is not None:
+                        raise
+                    interrupted = exc
+        if interrupted is not None and not errors:
+            errors.append(interrupted)
     if errors:
         raise errors[0]
 

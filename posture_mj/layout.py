@@ -31,6 +31,12 @@ import numpy as np
 from .errors import PostureError
 
 _CACHE: dict[tuple[Any, ...], mujoco.MjModel] = {}
+#: Replicated models kept (the most recently used).
+CACHE_SIZE = 8
+#: Most replicas in one simulation: building a replicated model grows quadratically with the
+#: count (MjSpec attach: 0.7 s for 250, 6 s for 1000), and beyond a few hundred paths one
+#: simulation per thread gains nothing.
+MAX_REPLICAS = 256
 
 
 def can_replicate(model: Any) -> bool:
@@ -39,12 +45,19 @@ def can_replicate(model: Any) -> bool:
 
 
 def choose_replicas(model: Any, n_paths: int, n_threads: int) -> int:
-    """Replicas per simulation: all the paths in one simulation on one thread (its state
+    """Replicas per simulation: on one thread all the paths in one simulation (its state
     arrays are then live per-path views, no copies), else about two simulations per thread
-    (for balance), at most all the paths."""
-    if not can_replicate(model) or n_paths < 2 * n_threads:
-        return 1 if n_threads > 1 or not can_replicate(model) else n_paths
-    return n_paths if n_threads == 1 else math.ceil(n_paths / (2 * n_threads))
+    (for balance); at most ``MAX_REPLICAS`` (then equal simulations of fewer)."""
+    if not can_replicate(model):
+        return 1
+    if n_threads == 1:
+        sims = 1
+    elif n_paths < 2 * n_threads:
+        return 1
+    else:
+        sims = 2 * n_threads
+    sims = max(sims, math.ceil(n_paths / MAX_REPLICAS))
+    return math.ceil(n_paths / sims)
 
 
 def skip_absent_stages(m: mujoco.MjModel) -> int:
@@ -93,6 +106,7 @@ def replicated_model(model: Any, replicas: int) -> mujoco.MjModel:
                            "replicated; use replicas=1")
     key = (model.name, tuple(sorted((k, str(v)) for k, v in model.params.items())), replicas)
     if key in _CACHE:
+        _CACHE[key] = _CACHE.pop(key)  # most recently used last
         return _CACHE[key]
     parent = _spec(model)
     roots = [b for b in parent.worldbody.bodies]
@@ -121,17 +135,20 @@ def replicated_model(model: Any, replicas: int) -> mujoco.MjModel:
                     a + r * base.nu):
                 raise PostureError(f"replica {r} of {model.name!r} is not laid out in order")
     _CACHE[key] = rep
+    while len(_CACHE) > CACHE_SIZE:
+        del _CACHE[next(iter(_CACHE))]
     return rep
 
 
 def direct_joint_forces(m: mujoco.MjModel) -> tuple[slice, np.ndarray] | None:
     """``(dofs, gear)`` when every actuator of ``m`` is a plain motor on its own hinge or slide
-    joint: then actuator ``a`` adds ``gear[a] * ctrl[a]`` to ``qfrc_actuator[dofs][a]`` and
-    nothing else, and the engine writes those generalised forces into ``qfrc_applied`` itself,
-    with MuJoCo's actuation stage disabled (about a fifth of a DIP step: transmission, actuator
-    forces and their sparse map).  None when any actuator does more (dynamics, gains other
-    than 1, bias, limits, damping, armature, delay, gravity compensation, a tendon or site
-    transmission) or the dofs are not one increasing run; the engine then uses ``ctrl``.
+    joint (without an actuator force range on the joint): then actuator ``a`` adds
+    ``gear[a] * ctrl[a]`` to ``qfrc_actuator[dofs][a]`` and nothing else, and the engine
+    writes those generalised forces into ``qfrc_applied`` itself, with MuJoCo's actuation
+    stage disabled (about a fifth of a DIP step: transmission, actuator forces and their
+    sparse map).  None when any actuator does more (dynamics, gains other than 1, bias,
+    limits, damping, armature, delay, gravity compensation, a tendon or site transmission)
+    or the dofs are not one increasing run; the engine then uses ``ctrl``.
 
     Same numbers: MuJoCo computes ``force = gain ctrl + 0`` with ``gain = 1`` and
     ``qfrc_actuator = 0 + moment force`` with ``moment = gear``, each rounding exactly as the
@@ -162,6 +179,8 @@ def direct_joint_forces(m: mujoco.MjModel) -> tuple[slice, np.ndarray] | None:
     joints = m.actuator_trnid[:, 0]
     if not np.isin(m.jnt_type[joints], hinge_or_slide).all():
         return None
+    if m.jnt_actfrclimited[joints].any() or m.actuator_ctrlspec.any():
+        return None  # MuJoCo clamps the joint's actuator force / other input signatures
     dofs = m.jnt_dofadr[joints]
     if not np.array_equal(dofs, np.arange(dofs[0], dofs[0] + nu)):
         return None

@@ -13,6 +13,7 @@ process) and is restored when the rollout ends, also on errors.
 from __future__ import annotations
 
 import re
+import threading
 from typing import Any
 
 import mujoco
@@ -38,11 +39,13 @@ class CapturedWarnings:
         self.messages: list[str] = []
         self.count = 0
         self._previous: Any = None
+        self._lock = threading.Lock()  # batch worker threads and lanes report concurrently
 
     def _handle(self, message: str) -> None:
-        self.count += 1
-        if len(self.messages) < MAX_KEPT:
-            self.messages.append(str(message))
+        with self._lock:
+            self.count += 1
+            if len(self.messages) < MAX_KEPT:
+                self.messages.append(str(message))
 
     def __enter__(self) -> CapturedWarnings:
         self._previous = mujoco.get_mju_user_warning()
@@ -53,13 +56,17 @@ class CapturedWarnings:
         mujoco.set_mju_user_warning(self._previous)
 
     def about_replica(self, replica: int) -> str | None:
-        """The first message about ``replica``, with indices local to one path's model."""
-        for message in self.messages:
-            found = _INDEX.search(message)
-            if found is None:
-                continue
-            size = self.nv if found.group(1) == "DOF" else self.nu
-            index = int(found.group(2))
-            if index // size == replica:
-                return message[:found.start(2)] + str(index % size) + message[found.end(2):]
+        """The first message about ``replica``, with indices local to one path's model; the
+        message is consumed (it quotes one path only)."""
+        with self._lock:
+            for k, message in enumerate(self.messages):
+                found = _INDEX.search(message)
+                if found is None:
+                    continue
+                size = self.nv if found.group(1) == "DOF" else self.nu
+                index = int(found.group(2))
+                if index // size == replica:
+                    del self.messages[k]
+                    return (message[:found.start(2)] + str(index % size)
+                            + message[found.end(2):])
         return None

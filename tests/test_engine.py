@@ -210,6 +210,58 @@ def test_every_batch_layout_gives_identical_trajectories(name):
         assert other.end_reason == ref.end_reason
 
 
+def test_lane_defaults_keep_whole_batch_semantics(dip):
+    """Lanes are chosen only where nothing can tell: not with a user ``stop`` (it sees all
+    paths at once), not for a controller whose parameters belong to row positions; Ctrl-C in
+    a lane stops every lane before ``simulate`` returns."""
+    import threading
+
+    from posture_mj_controllers.state_feedback import DIP_GAINS_C1
+
+    kw = dict(duration=0.02, n_paths=200, seed=2, progress=False, perturbation=WHITE,
+              n_threads=2)
+    seen = []
+    pm.simulate(dip, **kw, stop=lambda t, s: seen.append(len(s.paths)) or np.zeros(200, bool))
+    assert set(seen) == {200}
+    gains = np.repeat(DIP_GAINS_C1[None], 200, axis=0) * np.linspace(0.9, 1.1, 200)[:, None,
+                                                                                     None]
+    rows = pm.simulate(dip, "state_feedback_rows", **kw, controller_params={"gains": gains})
+    assert rows.metadata["n_paths"] == 200
+    with pytest.raises(pm.PostureError, match="cannot be split among lanes"):
+        pm.simulate(dip, "state_feedback_rows", **kw, controller_params={"gains": gains},
+                    lanes=2)
+
+    def interrupt(t, state):
+        if t >= 0.01 and 0 in state.paths:
+            raise KeyboardInterrupt
+        return np.zeros(len(state.paths), bool)
+
+    with pytest.raises(KeyboardInterrupt):
+        pm.simulate(dip, **{**kw, "duration": 0.5}, stop=interrupt, lanes=2)
+    assert not [t for t in threading.enumerate() if t.name.startswith("posture-mj lane")]
+
+
+def test_non_prescaled_direct_forces_give_the_same_numbers(dip, monkeypatch):
+    """Joint gears other than 1 take the two-ufunc path (add, then times gear): forced here on
+    the DIP (all its joint gears are 1, so both paths must agree bit for bit)."""
+    from posture_mj.lane import Lane
+
+    kw = dict(duration=0.05, n_paths=5, seed=3, progress=False, perturbation=WHITE)
+    ref = [pm.simulate(dip, **kw, control_rate=r) for r in (None, 1000.0)]
+    original = Lane.__init__
+
+    def unscaled(self, *args, **kwargs):
+        original(self, *args, **kwargs)
+        assert self.prescaled
+        self.prescaled, self.add_f, self.add_f4, self.seg_view = (
+            False, self.add, self.add4, self.ctl4)
+
+    monkeypatch.setattr(Lane, "__init__", unscaled)
+    for r, a in zip((None, 1000.0), ref, strict=True):
+        b = pm.simulate(dip, **kw, control_rate=r)
+        assert np.array_equal(a.qpos, b.qpos) and np.array_equal(a.ctrl, b.ctrl)
+
+
 def test_lanes_split_paths_and_give_the_same_numbers(dip):
     """Large batches on two threads run in two lanes (two batches, two threads, each with
     its own controller); a stop in one lane, an error in one lane and bad arguments."""
@@ -276,10 +328,13 @@ def test_direct_joint_forces_equal_actuated_stepping(name, monkeypatch):
 def test_direct_joint_forces_only_for_plain_joint_motors():
     from posture_mj.layout import direct_joint_forces
 
-    for change in ("ctrlrange", "gain", "damping", "position"):
+    for change in ("ctrlrange", "gain", "damping", "position", "joint force range"):
         spec = pm.load_model("dip_platform").spec()
         act = spec.actuators[1]
-        if change == "ctrlrange":
+        if change == "joint force range":  # MuJoCo clamps the joint's actuator force
+            joint = spec.joint("ankle")
+            joint.actfrclimited, joint.actfrcrange = 1, [-1.0, 1.0]
+        elif change == "ctrlrange":
             act.ctrllimited, act.ctrlrange = 1, [-100.0, 100.0]
         elif change == "gain":
             act.gainprm = [2.0] + [0.0] * 9
@@ -397,17 +452,35 @@ def test_a_diverging_path_stops_and_the_others_continue(dip, controller):
         assert packed.metadata["mujoco_warnings"] >= 1
 
 
-@pytest.mark.parametrize("diverging", [False, True])
-def test_decimated_control_rollouts_equal_step_by_step(dip, diverging):
+@pytest.mark.parametrize("diverging", [None, "state_feedback", "passive"])
+def test_decimated_control_rollouts_equal_step_by_step(dip, diverging, monkeypatch):
     """Between control updates the engine steps in C (``Batch.rollout``); with samples at
     the physics rate it steps one ``mj_step`` at a time: same numbers.  A diverging path
     makes its rollout stop its whole simulation; that simulation is stepped again from its
-    saved state, so its replica neighbours are unaffected."""
+    saved state, so its replica neighbours are unaffected (``passive``: the state overflows
+    inside a rollout; ``state_feedback``: the torque is stopped before MuJoCo sees it)."""
+    from posture_mj.lane import Lane
+
+    redone = []
+    original = Lane.advance
+
+    def counting(self, j):
+        before = self.batch.step
+        self.batch.step = lambda ids=None, **kw: (redone.append(ids), before(ids, **kw))
+        try:
+            original(self, j)
+        finally:
+            del self.batch.step
+
+    monkeypatch.setattr(Lane, "advance", counting)
     x0 = np.zeros((6, 4))
-    if diverging:
+    if diverging == "state_feedback":
         x0[2] = [1e6, 1e8, 0.0, 0.0]
+    elif diverging == "passive":
+        x0[2] = [0.0, 3e9, 0.0, 3e9]
     kw = dict(duration=0.1, n_paths=6, seed=4, progress=False, initial_state=x0,
-              perturbation=WHITE, control_rate=1000.0, fall_angle=False)
+              perturbation=WHITE, control_rate=1000.0, fall_angle=False,
+              controller="passive" if diverging == "passive" else "state_feedback")
     fine = pm.simulate(dip, **kw, sample_rate=1e4, replicas=1)  # one step per event
     for replicas in (1, 3):
         coarse = pm.simulate(dip, **kw, sample_rate=1000.0, replicas=replicas)
@@ -415,7 +488,8 @@ def test_decimated_control_rollouts_equal_step_by_step(dip, diverging):
         assert np.array_equal(coarse.qpos[keep], fine.qpos[keep, ::10]), replicas
         assert np.array_equal(coarse.ctrl[keep], fine.ctrl[keep, ::10]), replicas
         assert np.array_equal(coarse.final_qvel[keep], fine.final_qvel[keep]), replicas
-        assert coarse.end_reason[2].startswith("unstable") == diverging
+        assert coarse.end_reason[2].startswith("unstable") == bool(diverging)
+    assert bool(redone) == (diverging == "passive")  # the redo ran (only) when MuJoCo warned
 
 
 def test_benchmark_quick_mode_runs_and_reports_every_case(tmp_path):
@@ -480,3 +554,19 @@ def test_user_stop_criterion(dip):
     assert far.any(axis=1).sum() >= 1
     with pytest.raises(pm.PostureError, match="booleans"):
         pm.simulate(dip, **kw, stop=lambda t, s: np.zeros(3, bool))
+
+
+def test_captured_warnings_are_attributed_to_one_replica_each():
+    """A message about ``DOF k`` of a packed simulation belongs to replica ``k // nv``; its
+    index is rewritten to the path's own model, and it quotes one path only."""
+    from posture_mj.mjwarnings import CapturedWarnings
+
+    w = CapturedWarnings(nv=3, nu=3)
+    w._handle("Nan, Inf or huge value in QACC at DOF 7. The simulation is unstable.")
+    w._handle("Nan, Inf or huge value in QVEL at DOF 1. The simulation is unstable.")
+    assert w.count == 2
+    assert w.about_replica(1) is None
+    assert w.about_replica(2) == (
+        "Nan, Inf or huge value in QACC at DOF 1. The simulation is unstable.")
+    assert w.about_replica(2) is None  # consumed
+    assert w.about_replica(0).endswith("at DOF 1. The simulation is unstable.")
