@@ -66,18 +66,22 @@ UNSTABLE = "unstable: non-finite or huge state"
 #: States beyond this magnitude count as diverged (MuJoCo's own bound, mjMAXVAL).
 HUGE = 1e10
 
-#: Paths a lane should have at least per unit of a replica's size ``nv`` before a rollout is
-#: split into two lanes (below this the physics per step is too short to hide the Python).
-LANE_MIN_PATH_DOFS = 240
+#: Paths each lane must get before a rollout is split into two lanes.  Lanes share the GIL:
+#: every time MuJoCo (or a numpy call on more than 500 numbers) releases it, the other lane
+#: takes it, and each hand-off costs a thread switch; they pay only when a lane's physics per
+#: step is long against its Python.  Measured on 2 cores (session 3): DIP and torso at 500
+#: paths gain (0.31 against 0.37 us per path-step for the DIP), below 400 paths one lane
+#: with a two-thread batch is as fast or faster (DIP 200: 0.66 against 0.76; torso 300: 0.81
+#: against 1.02; stance3d 64: 15.5 against 18.2).
+LANE_MIN_PATHS = 200
 
 
 def choose_lanes(model: PostureModel, n_paths: int, n_threads: int) -> int:
     """Lanes for ``n_paths`` paths on ``n_threads`` threads: 2 when there are at least two
-    threads and each lane gets enough physics per step to hide the other's Python
-    (``LANE_MIN_PATH_DOFS`` path-dofs, e.g. 80 DIP paths or 30 stance3d paths), else 1."""
-    if n_threads < 2 or n_paths < 2:
+    threads and each lane gets ``LANE_MIN_PATHS`` paths, else 1."""
+    if n_threads < 2:
         return 1
-    return 2 if n_paths * model.mjmodel.nv >= 2 * LANE_MIN_PATH_DOFS else 1
+    return 2 if n_paths >= 2 * LANE_MIN_PATHS else 1
 
 
 @dataclass

@@ -32,7 +32,7 @@ from .errors import PostureError
 
 _CACHE: dict[tuple[Any, ...], mujoco.MjModel] = {}
 #: Replicated models kept (the most recently used).
-CACHE_SIZE = 8
+CACHE_SIZE = 32
 #: Most replicas in one simulation: building a replicated model grows quadratically with the
 #: count (MjSpec attach: 0.7 s for 250, 6 s for 1000), and beyond a few hundred paths one
 #: simulation per thread gains nothing.

@@ -218,15 +218,15 @@ def test_lane_defaults_keep_whole_batch_semantics(dip):
 
     from posture_mj_controllers.state_feedback import DIP_GAINS_C1
 
-    kw = dict(duration=0.02, n_paths=200, seed=2, progress=False, perturbation=WHITE,
+    n = 400  # enough for two lanes
+    kw = dict(duration=0.02, n_paths=n, seed=2, progress=False, perturbation=WHITE,
               n_threads=2)
     seen = []
-    pm.simulate(dip, **kw, stop=lambda t, s: seen.append(len(s.paths)) or np.zeros(200, bool))
-    assert set(seen) == {200}
-    gains = np.repeat(DIP_GAINS_C1[None], 200, axis=0) * np.linspace(0.9, 1.1, 200)[:, None,
-                                                                                     None]
+    pm.simulate(dip, **kw, stop=lambda t, s: seen.append(len(s.paths)) or np.zeros(n, bool))
+    assert set(seen) == {n}
+    gains = np.repeat(DIP_GAINS_C1[None], n, axis=0) * np.linspace(0.9, 1.1, n)[:, None, None]
     rows = pm.simulate(dip, "state_feedback_rows", **kw, controller_params={"gains": gains})
-    assert rows.metadata["n_paths"] == 200
+    assert rows.metadata["n_paths"] == n
     with pytest.raises(pm.PostureError, match="cannot be split among lanes"):
         pm.simulate(dip, "state_feedback_rows", **kw, controller_params={"gains": gains},
                     lanes=2)
@@ -272,7 +272,7 @@ def test_lanes_split_paths_and_give_the_same_numbers(dip):
     kw = dict(duration=0.05, n_paths=200, seed=2, progress=False, perturbation=WHITE,
               fall_angle=False, n_threads=2)
     one = pm.simulate(dip, **kw, lanes=1)
-    two = pm.simulate(dip, **kw)  # lanes chosen: 2
+    two = pm.simulate(dip, **kw, lanes=2)
     assert np.array_equal(one.qpos, two.qpos) and np.array_equal(one.ctrl, two.ctrl)
 
     def stop(t, state):  # a different path in each lane, seen through the lane's own rows
