@@ -431,7 +431,10 @@ def test_a_diverging_path_stops_and_the_others_continue(dip, controller):
     before = mujoco.get_mju_user_warning()  # None, or dm_control's if it was imported
     packed = pm.simulate(dip, controller, **kw, replicas=3)
     alone = pm.simulate(dip, controller, **kw, replicas=1)
+    lanes = pm.simulate(dip, controller, **kw, replicas=2, lanes=2)  # paths 0-2 and 3-5
     assert mujoco.get_mju_user_warning() is before  # the previous handler is back
+    assert np.array_equal(lanes.qpos, alone.qpos, equal_nan=True)
+    assert lanes.end_reason[2].split(" (MuJoCo")[0] == alone.end_reason[2].split(" (MuJoCo")[0]
     assert packed.end_reason[2].startswith("unstable") and packed.end_time[2] < 0.2
     assert all(r == "completed" for i, r in enumerate(packed.end_reason) if i != 2)
     assert np.isnan(packed.qpos[2, -1]).all() and np.isnan(packed.final_qpos[2]).all()
@@ -482,8 +485,8 @@ def test_decimated_control_rollouts_equal_step_by_step(dip, diverging, monkeypat
               perturbation=WHITE, control_rate=1000.0, fall_angle=False,
               controller="passive" if diverging == "passive" else "state_feedback")
     fine = pm.simulate(dip, **kw, sample_rate=1e4, replicas=1)  # one step per event
-    for replicas in (1, 3):
-        coarse = pm.simulate(dip, **kw, sample_rate=1000.0, replicas=replicas)
+    for replicas, lanes in ((1, 1), (3, 1), (2, 2)):
+        coarse = pm.simulate(dip, **kw, sample_rate=1000.0, replicas=replicas, lanes=lanes)
         keep = [0, 1, 3, 4, 5] if diverging else list(range(6))
         assert np.array_equal(coarse.qpos[keep], fine.qpos[keep, ::10]), replicas
         assert np.array_equal(coarse.ctrl[keep], fine.ctrl[keep, ::10]), replicas
