@@ -38,6 +38,7 @@ from . import streams
 from .controllers import Controller, SimState, make, zero_order_hold_steps
 from .errors import PostureError, check_positive, check_rate_divides
 from .lane import BLOCK_STEPS, COMPLETED, HUGE, UNSTABLE, Lane, RolloutSpec, choose_lanes, run_lanes
+from .layout import MAX_REPLICAS
 from .mjwarnings import CapturedWarnings
 from .models import PostureModel, load_model
 from .perturbations import Perturbation
@@ -246,8 +247,10 @@ def simulate(
             raise PostureError(f"model {model.name!r} has no prescribed base to perturb")
         perturbation.check(base.names, n, dt, duration)
     if replicas is not None and (isinstance(replicas, bool)
-                                 or not isinstance(replicas, (int, np.integer)) or replicas < 1):
-        raise PostureError(f"replicas must be an integer >= 1, got {replicas!r}")
+                                 or not isinstance(replicas, (int, np.integer))
+                                 or not 1 <= replicas <= MAX_REPLICAS):
+        raise PostureError(f"replicas must be an integer from 1 to {MAX_REPLICAS} (building a "
+                           f"replicated model grows quadratically), got {replicas!r}")
     splittable = by_name and bool(getattr(ctrl_obj, "splittable", True))
     if lanes is None:  # a user criterion sees all the paths at once unless lanes are asked for
         lanes = choose_lanes(model, n, int(n_threads)) if splittable and stop is None else 1
@@ -270,7 +273,7 @@ def simulate(
     # records in the Trajectory's [path, sample, ...] layout from the start (no transposes)
     rec = {"qpos": np.empty((n, n_samples, nq)), "qvel": np.empty((n, n_samples, nv)),
            "ctrl": np.empty((n, n_samples, nu)), "acc": np.zeros((n, n_samples, base.n))}
-    warns = CapturedWarnings(nv, nu)
+    warns = CapturedWarnings()
     spec = RolloutSpec(model=model, dt=dt, n_steps=n_steps, sample_every=sample_every,
                        ctrl_every=ctrl_every, seed=seed, perturbation=perturbation,
                        fall_angle=fall_angle, stop=stop, warns=warns, abort=threading.Event())

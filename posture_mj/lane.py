@@ -20,9 +20,10 @@ Path of data through a lane (see ARCHITECTURE.md):
    update; a non-finite or huge output stops its path before MuJoCo sees it); then the steps to
    the next event run with ``ctrl = held + block[k]``: one ``batch.step()`` per physics step
    (``mj_step`` on one ``MjData`` when the lane has one simulation, :class:`SingleSimulation`),
-   or one ``batch.rollout`` in C when events are several steps apart.  MuJoCo's warnings from
-   every lane go to one :class:`~posture_mj.mjwarnings.CapturedWarnings`, attributed by
-   replica index as for one lane.
+   or one ``batch.rollout`` in C when events are several steps apart.  MuJoCo's warning
+   messages from every lane go to one :class:`~posture_mj.mjwarnings.CapturedWarnings`
+   (silenced, counted); a diverged path's ``end_reason`` quotes its own simulation's warning
+   statistics (:func:`~posture_mj.mjwarnings.quote`).
 
 Every operation on a path's data is elementwise or fixed-order and its random numbers depend
 only on ``(seed, path)``, so a path's trajectory does not depend on the lanes, the replicas,
@@ -47,7 +48,7 @@ from .controllers import Controller, SimState
 from .errors import PostureError
 from .layout import choose_replicas, direct_joint_forces, replicated_model, skip_absent_stages
 from .linalg import apply_matrix, columns
-from .mjwarnings import CapturedWarnings
+from .mjwarnings import CapturedWarnings, quote
 from .models import PostureModel
 from .perturbations import Perturbation
 from .progress import Progress
@@ -138,6 +139,7 @@ class Lane:
         nq, nv, nu = model.mjmodel.nq, model.mjmodel.nv, model.mjmodel.nu
         self.nq, self.nv, self.nu = nq, nv, nu
         self.home_q, self.home_v = _home_rows(model)
+        self.sizes = {"nq": nq, "nv": nv, "nu": nu}  # one replica's (warning indices)
 
         # physics steps between events (samples, control updates): stepped in C by a rollout
         seg = math.gcd(spec.sample_every, spec.ctrl_every)
@@ -299,9 +301,9 @@ class Lane:
                 worst = int(np.argmax(angles[i]))
                 return (f"fell: |{coords.coordinate_names[worst]}| > {fall_angle:.4g} rad at "
                         f"t = {step * dt:.6g} s")
-            # a message about this replica index, if this path's simulation warned
-            said = (spec.warns.about_replica(i % self.replicas)
-                    if self._warned(i // self.replicas) else None)
+            # MuJoCo's warning about this replica from its own simulation's statistics
+            said = quote(self._warning_stats(i // self.replicas), i % self.replicas,
+                         self.sizes)
             return UNSTABLE if said is None else f"{UNSTABLE} (MuJoCo: {said})"
 
         rows = np.nonzero(bad | fell)[0]
@@ -311,11 +313,11 @@ class Lane:
         for sim in np.unique(np.nonzero(bad)[0] // self.replicas):
             self._clear_warnings(int(sim))
 
-    def _warned(self, sim: int) -> bool:
-        """Whether MuJoCo warned in simulation ``sim`` since its counters were cleared."""
+    def _warning_stats(self, sim: int) -> list[tuple[int, int]]:
+        """``(lastinfo, number)`` per warning kind of simulation ``sim``."""
         if isinstance(self.batch, SingleSimulation):
-            return any(w.number for w in self.batch.data.warning)
-        return bool(self.batch.warning[sim, :, 0].any())
+            return [(int(w.lastinfo), int(w.number)) for w in self.batch.data.warning]
+        return [(int(a), int(b)) for a, b in self.batch.warning[sim]]  # (lastinfo, number)
 
     def _clear_warnings(self, sim: int) -> None:
         if isinstance(self.batch, SingleSimulation):
@@ -521,11 +523,18 @@ class SingleSimulation:
 
     def get_model(self, sim: int = 0) -> mujoco.MjModel:
         """A copy of the simulation's model (as :meth:`mujoco.batch.Batch.get_model`)."""
+        self._check_sim(sim)
         return copy.copy(self.model)
 
     def get_data(self, sim: int = 0) -> mujoco.MjData:
         """A copy of the simulation's ``MjData`` (as :meth:`mujoco.batch.Batch.get_data`)."""
+        self._check_sim(sim)
         return copy.copy(self.data)
+
+    @staticmethod
+    def _check_sim(sim: int) -> None:
+        if sim != 0:
+            raise PostureError(f"a SingleSimulation has simulation 0 only, not {sim}")
 
 
 def _home_rows(model: PostureModel) -> tuple[np.ndarray, np.ndarray]:
@@ -557,27 +566,22 @@ def run_lanes(lanes: list[Lane], bar: Progress, abort: threading.Event) -> None:
     started: list[threading.Thread] = []
     try:
         for t in threads:
+            started.append(t)  # before start(): a Ctrl-C inside start() may leave it running
             t.start()
-            started.append(t)
         go(lanes[0], bar)
-    except BaseException:  # Ctrl-C while starting: the started lanes stop too
-        abort.set()
-        raise
-    finally:  # the other lanes stop at their next sample once abort is set
-        if errors:
-            abort.set()
-        interrupted: BaseException | None = None
+        for t in started:
+            t.join()
+    except BaseException as exc:  # Ctrl-C while starting or waiting
+        errors.append(exc)
+    if errors:  # stop the other lanes (at their next sample) and wait for them; a further
+        abort.set()  # Ctrl-C leaves at once
         for t in started:
             while t.is_alive():
                 try:
                     t.join()
-                except KeyboardInterrupt as exc:  # stop the lanes and wait for them;
-                    abort.set()  # a second Ctrl-C leaves at once
-                    if interrupted is not None:
-                        raise
-                    interrupted = exc
-        if interrupted is not None and not errors:
-            errors.append(interrupted)
+                except KeyboardInterrupt:
+                    abort.set()
+                    raise
     if errors:
         raise errors[0]
 

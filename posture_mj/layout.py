@@ -23,6 +23,7 @@ paths itself.
 from __future__ import annotations
 
 import math
+import threading
 from typing import Any
 
 import mujoco
@@ -31,6 +32,7 @@ import numpy as np
 from .errors import PostureError
 
 _CACHE: dict[tuple[Any, ...], mujoco.MjModel] = {}
+_CACHE_LOCK = threading.RLock()  # threads of a sweep may build layouts together
 #: Replicated models kept (the most recently used).
 CACHE_SIZE = 32
 #: Most replicas in one simulation: building a replicated model grows quadratically with the
@@ -105,9 +107,19 @@ def replicated_model(model: Any, replicas: int) -> mujoco.MjModel:
         raise PostureError(f"model {model.name!r} has equality constraints and cannot be "
                            "replicated; use replicas=1")
     key = (model.name, tuple(sorted((k, str(v)) for k, v in model.params.items())), replicas)
-    if key in _CACHE:
-        _CACHE[key] = _CACHE.pop(key)  # most recently used last
-        return _CACHE[key]
+    with _CACHE_LOCK:  # one build per key, also when threads ask together
+        if key in _CACHE:
+            _CACHE[key] = _CACHE.pop(key)  # most recently used last
+            return _CACHE[key]
+        rep = _build_replicated(model, replicas)
+        _CACHE[key] = rep
+        while len(_CACHE) > CACHE_SIZE:
+            del _CACHE[next(iter(_CACHE))]
+        return rep
+
+
+def _build_replicated(model: Any, replicas: int) -> mujoco.MjModel:
+    """Compile ``model`` with ``replicas`` copies and check the layout contract."""
     parent = _spec(model)
     roots = [b for b in parent.worldbody.bodies]
     for k in list(parent.keys):
@@ -134,9 +146,6 @@ def replicated_model(model: Any, replicas: int) -> mujoco.MjModel:
             if mujoco.mj_name2id(rep, mujoco.mjtObj.mjOBJ_ACTUATOR, f"r{r}/{name}") != (
                     a + r * base.nu):
                 raise PostureError(f"replica {r} of {model.name!r} is not laid out in order")
-    _CACHE[key] = rep
-    while len(_CACHE) > CACHE_SIZE:
-        del _CACHE[next(iter(_CACHE))]
     return rep
 
 
