@@ -37,7 +37,17 @@ import numpy as np
 from . import streams
 from .controllers import Controller, SimState, make, zero_order_hold_steps
 from .errors import PostureError, check_positive, check_rate_divides
-from .lane import BLOCK_STEPS, COMPLETED, HUGE, UNSTABLE, Lane, RolloutSpec, choose_lanes, run_lanes
+from .lane import (
+    BLOCK_STEPS,
+    COMPLETED,
+    HUGE,
+    UNSTABLE,
+    Lane,
+    RolloutSpec,
+    choose_lanes,
+    home_rows,
+    run_lanes,
+)
 from .layout import MAX_REPLICAS
 from .mjwarnings import CapturedWarnings
 from .models import PostureModel, load_model
@@ -83,13 +93,9 @@ def _initial_rows(
     Order: the ``home`` keyframe, then ``base_state`` (the perturbation's initial base joint
     positions and velocities, :meth:`Perturbation.initial_base_state`), then ``initial_state``.
     """
-    m = model.mjmodel
-    data = mujoco.MjData(m)
-    key = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home")
-    if key >= 0:
-        mujoco.mj_resetDataKeyframe(m, data, key)
-    qpos = np.tile(data.qpos, (n_paths, 1))
-    qvel = np.tile(data.qvel, (n_paths, 1))
+    home_q, home_v = home_rows(model)
+    qpos = np.tile(home_q, (n_paths, 1))
+    qvel = np.tile(home_v, (n_paths, 1))
     if base_state is not None:
         qpos[:, model.base.qpos_ids] = base_state[0]
         qvel[:, model.base.dof_ids] = base_state[1]

@@ -101,10 +101,6 @@ class RolloutSpec:
     warns: CapturedWarnings
     abort: threading.Event
 
-    @property
-    def n_samples(self) -> int:
-        return self.n_steps // self.sample_every
-
 
 class Lane:
     """Paths ``path_ids`` of a rollout (initial rows ``qpos0``/``qvel0``), stepped by one
@@ -135,10 +131,8 @@ class Lane:
         self.direct = direct_joint_forces(model.mjmodel)
         if self.direct is not None:
             mjm.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
-        self.mjm = mjm
         nq, nv, nu = model.mjmodel.nq, model.mjmodel.nv, model.mjmodel.nu
-        self.nq, self.nv, self.nu = nq, nv, nu
-        self.home_q, self.home_v = _home_rows(model)
+        self.home_q, self.home_v = home_rows(model)
         self.sizes = {"nq": nq, "nv": nv, "nu": nu}  # one replica's (warning indices)
 
         # physics steps between events (samples, control updates): stepped in C by a rollout
@@ -537,7 +531,7 @@ class SingleSimulation:
             raise PostureError(f"a SingleSimulation has simulation 0 only, not {sim}")
 
 
-def _home_rows(model: PostureModel) -> tuple[np.ndarray, np.ndarray]:
+def home_rows(model: PostureModel) -> tuple[np.ndarray, np.ndarray]:
     """``(1, nq)`` and ``(1, nv)`` state of the ``home`` keyframe (the model's defaults)."""
     m = model.mjmodel
     data = mujoco.MjData(m)
