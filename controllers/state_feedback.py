@@ -86,7 +86,7 @@ class StateFeedback(Controller):
         to_ctrl = np.diag(1.0 / coords.gear) @ coords.matrix.T
         self._gain_z = to_ctrl @ (-self.gains) @ s
         self._offset = to_ctrl @ (self.gains @ self.setpoint)
-        self._combine = ColumnCombination(self._gain_z)  # u = G z, buffers reused
+        self._combine = ColumnCombination(self._gain_z)  # u = G z, prepared once
         self._has_offset = bool(self._offset.any())
         self._noise_map = to_ctrl @ np.diag(self.noise_std)
         # controls of the model's joint actuators: coordinate actuators in that order

@@ -91,24 +91,19 @@ def _raw_layout(model, n_paths: int, n_steps: int, n_threads: int) -> Callable[[
     lanes it would use (each a batch in its own thread), the replicas per simulation, the
     stages it skips (and the actuation stage, for plain joint motors), without control or
     noise."""
-    import copy
     import threading
 
-    from .lane import choose_lanes
-    from .layout import choose_replicas, direct_joint_forces, replicated_model, skip_absent_stages
+    from .lane import choose_lanes, split
+    from .layout import choose_replicas, rollout_model
 
     lanes = choose_lanes(model, n_paths, n_threads)
     lane_threads = max(1, n_threads // lanes)
     batches = []
-    bounds = np.linspace(0, n_paths, lanes + 1).round().astype(int)  # as the engine splits
-    for rows in (np.arange(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True)):
-        r = choose_replicas(model, len(rows), lane_threads)
-        m = copy.copy(replicated_model(model, r))
-        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
-        skip_absent_stages(m)
-        if direct_joint_forces(model.mjmodel) is not None:
-            m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
-        nsim = -(-len(rows) // r)
+    for rows in split(n_paths, lanes):  # as the engine splits
+        n_lane = rows.stop - rows.start
+        r = choose_replicas(model, n_lane, lane_threads)
+        m, _ = rollout_model(model, r)
+        nsim = -(-n_lane // r)
         b = mujoco.batch.Batch(m, nsim=nsim, nthread=min(lane_threads, nsim))
         b.reset()
         batches.append(b)

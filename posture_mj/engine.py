@@ -47,6 +47,7 @@ from .lane import (
     choose_lanes,
     home_rows,
     run_lanes,
+    split,
 )
 from .layout import MAX_REPLICAS
 from .mjwarnings import CapturedWarnings
@@ -283,11 +284,9 @@ def simulate(
     spec = RolloutSpec(model=model, dt=dt, n_steps=n_steps, sample_every=sample_every,
                        ctrl_every=ctrl_every, seed=seed, perturbation=perturbation,
                        fall_angle=fall_angle, stop=stop, warns=warns, abort=threading.Event())
-    bounds = np.linspace(0, n, lanes + 1).round().astype(int)
     lane_threads = max(1, int(n_threads) // lanes)
     runners = []
-    for k in range(lanes):
-        rows = slice(int(bounds[k]), int(bounds[k + 1]))
+    for k, rows in enumerate(split(n, lanes)):
         ctrl_k = ctrl_obj if k == 0 else _resolve_controller(model, controller,
                                                               controller_params)
         runners.append(Lane(spec, path_ids[rows], qpos0[rows], qvel0[rows], ctrl_k,

@@ -46,7 +46,7 @@ import numpy as np
 from . import streams
 from .controllers import Controller, SimState
 from .errors import PostureError
-from .layout import choose_replicas, direct_joint_forces, replicated_model, skip_absent_stages
+from .layout import choose_replicas, rollout_model
 from .linalg import apply_matrix, columns
 from .mjwarnings import CapturedWarnings, quote
 from .models import PostureModel
@@ -85,6 +85,12 @@ def choose_lanes(model: PostureModel, n_paths: int, n_threads: int) -> int:
     return 2 if n_paths >= 2 * LANE_MIN_PATHS else 1
 
 
+def split(n_paths: int, lanes: int) -> list[slice]:
+    """The rows of each of ``lanes`` lanes: consecutive, sizes differing by at most one."""
+    bounds = np.linspace(0, n_paths, lanes + 1).round().astype(int)
+    return [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+
+
 @dataclass
 class RolloutSpec:
     """What every lane of one rollout shares (validated by :func:`posture_mj.simulate`)."""
@@ -121,16 +127,9 @@ class Lane:
         self.replicas = replicas = int(min(replicas, n))
         self.nsim = nsim = -(-n // replicas)
         self.n_rows = n_rows = nsim * replicas  # paths plus padding replicas
-        mjm = copy.copy(replicated_model(model, replicas))
-        mjm.opt.timestep = spec.dt
-        # a reset would restart every replica of a simulation: the lane stops diverged paths
-        mjm.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
-        skip_absent_stages(mjm)  # no springs, dampers or constraints: skip their stages
-        # plain joint motors: the lane writes their generalised forces gear * ctrl into
-        # qfrc_applied itself and MuJoCo's actuation stage is skipped (same numbers)
-        self.direct = direct_joint_forces(model.mjmodel)
-        if self.direct is not None:
-            mjm.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+        # no automatic reset, absent stages skipped; plain joint motors: the lane writes their
+        # generalised forces gear * ctrl into qfrc_applied itself (actuation stage off)
+        mjm, self.direct = rollout_model(model, replicas, spec.dt)
         nq, nv, nu = model.mjmodel.nq, model.mjmodel.nv, model.mjmodel.nu
         self.home_q, self.home_v = home_rows(model)
         self.sizes = {"nq": nq, "nv": nv, "nu": nu}  # one replica's (warning indices)

@@ -22,6 +22,7 @@ paths itself.
 
 from __future__ import annotations
 
+import copy
 import math
 import threading
 from typing import Any
@@ -149,7 +150,27 @@ def _build_replicated(model: Any, replicas: int) -> mujoco.MjModel:
     return rep
 
 
-def direct_joint_forces(m: mujoco.MjModel) -> tuple[slice, np.ndarray] | None:
+DirectForces = tuple[slice, np.ndarray]
+
+
+def rollout_model(model: Any, replicas: int,
+                  dt: float | None = None) -> tuple[mujoco.MjModel, DirectForces | None]:
+    """A copy of ``model`` with ``replicas`` copies, prepared as the engine steps it: time step
+    ``dt``, MuJoCo's automatic reset off (it would restart every replica; the engine stops
+    diverged paths itself), the stages it has nothing for skipped, and for plain joint motors
+    the actuation stage off; returns it and :func:`direct_joint_forces` of the model."""
+    m = copy.copy(replicated_model(model, replicas))
+    if dt is not None:
+        m.opt.timestep = dt
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+    skip_absent_stages(m)
+    direct = direct_joint_forces(model.mjmodel)
+    if direct is not None:  # the engine writes gear * ctrl into qfrc_applied itself
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+    return m, direct
+
+
+def direct_joint_forces(m: mujoco.MjModel) -> DirectForces | None:
     """``(dofs, gear)`` when every actuator of ``m`` is a plain motor on its own hinge or slide
     joint (without an actuator force range on the joint): then actuator ``a`` adds
     ``gear[a] * ctrl[a]`` to ``qfrc_actuator[dofs][a]`` and nothing else, and the engine

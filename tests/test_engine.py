@@ -305,7 +305,7 @@ def test_direct_joint_forces_equal_actuated_stepping(name, monkeypatch):
     """Plain joint motors: the engine writes ``gear * ctrl`` into ``qfrc_applied`` with
     MuJoCo's actuation stage off; stepping through the actuators instead gives the same
     bits, at the physics rate and in rollouts between control updates."""
-    import posture_mj.lane as lane
+    import posture_mj.layout as layout
     from posture_mj.layout import direct_joint_forces
 
     model = pm.load_model(name)
@@ -319,7 +319,7 @@ def test_direct_joint_forces_equal_actuated_stepping(name, monkeypatch):
     runs = []
     for direct in (True, False):
         if not direct:
-            monkeypatch.setattr(lane, "direct_joint_forces", lambda m: None)
+            monkeypatch.setattr(layout, "direct_joint_forces", lambda m: None)
         for rate in (None, 1000.0 if name == "dip_platform" else 200.0):
             runs.append(pm.simulate(model, **kw, control_rate=rate))
     for a, b in zip(runs[:2], runs[2:], strict=True):
