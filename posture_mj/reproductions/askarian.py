@@ -35,8 +35,10 @@ Settings the paper leaves unstated, and the choices made (both are reported wher
   simulation of the IA has no noise, as the paper says);
 * the initial guesses of the IA: ``K (1 + 0.2 U(-1, 1))`` per path;
 * ``f_c`` of stop criterion 3: 1e6;
-* the IA duration and time step: shorter base data and a coarser step than the DA's (see
-  ``results.json["protocol"]``), because each optimisation simulates some 10 batches of 9 rows.
+* the IA time step: the paper's 100 s base data, at a coarser step than the DA's (see
+  ``results.json["protocol"]``), because the IA's 200 optimisations each simulate some 10-40
+  batches of 9 rows x 100 s; the IA simulates at the same step as its base data, so the true
+  gains reproduce noise-free base data exactly at any step.
 """
 
 from __future__ import annotations
@@ -114,11 +116,11 @@ class Protocol:
 FULL = Protocol(
     da_sigmas=(0.0, 0.01) + tuple(round(0.02 * i, 10) for i in range(1, 21)),
     da_paths=100, da_duration=100.0, da_dt=1e-4, da_chunk=50,
-    ia_paths=20, ia_duration=10.0, ia_dt=1e-3,
+    ia_paths=20, ia_duration=100.0, ia_dt=1e-3,
     note=("paper's DA protocol (100 s, dt 1e-4, 100 paths per level) on 22 levels (0, 0.01, "
           "0.02 .. 0.4 in steps of 0.02) instead of the paper's 401 (0.001 steps); Table 3's "
-          "DA over the 100 paths of the 0.01 level (paper: 500); IA on 20 paths with 10 s base "
-          "data at dt 1e-3 (paper: 100 s at 0.1 ms)"),
+          "DA over the 100 paths of the 0.01 level (paper: 500); IA on the paper's 20 paths "
+          "with 100 s base data, at dt 1e-3 (paper: 0.1 ms; the authors' MATLAB: 2^-11 s)"),
 )
 QUICK = Protocol(
     da_sigmas=(0.0, 0.01, 0.05, 0.1, 0.2, 0.4), da_paths=8, da_duration=5.0, da_dt=1e-3,
