@@ -40,7 +40,7 @@ from __future__ import annotations
 import importlib
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import metadata
 from typing import Any
 
@@ -150,6 +150,15 @@ class Delayed(Controller):
 
     def noise_matrix(self, dt: float) -> np.ndarray | None:
         return self.inner.noise_matrix(dt)
+
+    def native_spec(self, dt: float) -> Any:
+        """The inner law's native form with this delay: the plugin keeps the queue in its
+        state (``posture_mj/native/feedback.c``); None when the inner law has none."""
+        spec = getattr(self.inner, "native_spec", None)
+        law = None if spec is None else spec(dt)
+        if law is None or law.delay:  # a delay of a delayed law: the Python path
+            return None
+        return replace(law, delay=self.delay)
 
     def describe(self) -> dict[str, Any]:
         return {"name": self.name, "delay": self.delay, "inner": self.inner.describe()}

@@ -170,6 +170,39 @@ def test_batch_rollout_and_replicas_equal_python_closed_loop(case, nthread):
     assert nu * replicas == m.nu
 
 
+def test_delay_line_in_a_self_contained_model():
+    """A model whose config carries the delay (``slots``, ``delay``): ``mujoco.rollout``
+    equals the Python closed loop of ``Delayed`` bit for bit, and extra forwards at an update
+    step queue nothing (the outputs are unchanged)."""
+    from posture_mj.controllers import Delayed
+
+    model = pm.load_model("dip_platform")
+    delayed = Delayed(make("state_feedback", model), 0.02)
+    req, add = _case("dip_platform", delayed, WhiteNoise(0.4), duration=1.0)
+    ref = _python_closed_loop(req, add)
+    law = req.controller.native_spec(req.dt).for_control_period(req.dt)
+    assert law.delay == 0.02 and law.slots == int(0.02 // req.dt) + 3
+    spec = req.model.spec()
+    add_plugin(spec, law, config_params=True)
+    m = spec.compile()
+    m.opt.timestep = req.dt
+    d = _state(m, req)
+    s0 = np.empty(mujoco.mj_stateSize(m, FULL))
+    mujoco.mj_getState(m, d, s0, FULL)
+    state, _ = mujoco.rollout.rollout(m, d, s0[None], add[:, 0][None], control_spec=CTRL)
+    assert np.array_equal(state[0, :, 1:1 + m.nq], ref)
+    undelayed = _python_closed_loop(_case("dip_platform", "state_feedback", WhiteNoise(0.4),
+                                          duration=1.0)[0], add)
+    assert np.abs(undelayed - ref).max() > 1e-6  # the delay matters
+    d = _state(m, req)
+    for k in range(50):  # three forwards per step: the same motion
+        d.ctrl[:] = add[k, 0]
+        for _ in range(3):
+            mujoco.mj_forward(m, d)
+        mujoco.mj_step(m, d)
+        assert np.array_equal(d.qpos, ref[k])
+
+
 def test_hold_recomputes_every_hold_steps():
     """hold = 10: the feedback is the one of the state at the last multiple of 10 steps."""
     req, add = _case("dip_platform", "state_feedback", WhiteNoise(0.4), duration=0.01)

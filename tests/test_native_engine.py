@@ -79,6 +79,27 @@ def test_rows_and_per_path_parameters():
     _same(_run(False, **kw), nat)
 
 
+@pytest.mark.parametrize("model,inner,delay,rate", [
+    ("dip_platform", "state_feedback", 0.05, None),     # 500 updates of delay, physics rate
+    ("dip_platform", "state_feedback", 0.0123, 200.0),  # not a multiple of the period
+    ("dip_platform", "state_feedback", 0.3, 50.0),      # paths fall: parked delay lines
+    ("torso", "onoff_pd", 0.1, 100.0)])
+def test_delayed_runs_natively_with_the_python_bits(model, inner, delay, rate):
+    """``Delayed`` keeps its queue in the plugin state: the Python path's bits, and the
+    delay changes the motion."""
+    m = pm.load_model(model)
+    pert = WhiteNoise(0.4) if model == "dip_platform" else WalkingBase(track_positions=True)
+    kw = dict(model=m, duration=1.5, seed=3, control_rate=rate, perturbation=pert, n_paths=3)
+    py = _run(False, controller=Delayed(make(inner, m), delay), **kw)
+    nat = _run(None, controller=Delayed(make(inner, m), delay), **kw)
+    assert nat.metadata["native"] is True, nat.metadata["native_reason"]
+    _same(py, nat)
+    undelayed = _run(True, controller=make(inner, m), **kw)
+    assert not np.array_equal(undelayed.qpos, nat.qpos, equal_nan=True)
+    if delay == 0.3:
+        assert any(r.startswith("fell") for r in nat.end_reason)
+
+
 @pytest.mark.parametrize("layout", [dict(replicas=1, n_threads=1),
                                     dict(replicas=3, n_threads=2),
                                     dict(replicas=6, n_threads=1),
@@ -116,12 +137,15 @@ def test_diverging_replica_does_not_disturb_its_neighbours(rollout):
 def test_fallbacks_are_explicit():
     dip = pm.load_model("dip_platform")
     kw = dict(duration=0.05, progress=False)
-    delayed = Delayed(make("state_feedback", dip), 0.01)
+    delayed = Delayed(make("passive", dip), 0.01)  # a delay of a law without a native path
     tr = pm.simulate(dip, delayed, **kw)
     assert tr.metadata["native"] is False
-    assert "has no native path" in tr.metadata["native_reason"]
+    assert "'passive' has no native path" in tr.metadata["native_reason"]
     with pytest.raises(pm.PostureError, match="native=True, but controller"):
-        pm.simulate(dip, Delayed(make("state_feedback", dip), 0.01), native=True, **kw)
+        pm.simulate(dip, Delayed(make("passive", dip), 0.01), native=True, **kw)
+    twice = Delayed(Delayed(make("state_feedback", dip), 0.01), 0.01)
+    tr = pm.simulate(dip, twice, **kw)
+    assert tr.metadata["native"] is False and "no native form" in tr.metadata["native_reason"]
     tr = pm.simulate(dip, "state_feedback", force_sampling="end", **kw)
     assert tr.metadata["native"] is False and "force_sampling" in tr.metadata["native_reason"]
 

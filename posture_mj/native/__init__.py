@@ -14,7 +14,10 @@ core knows no particular controller, only this description:
   instance's actuators by id, and ``z`` follows that order);
 - ``params``: the law's numbers (:func:`linear_params`, :func:`onoff_params`), shared
   ``(n_params,)`` or one row per path ``(m, n_params)`` indexed by ``index``: ``"row"`` (the
-  path's position in the batch) or ``"path"`` (its global path number).
+  path's position in the batch) or ``"path"`` (its global path number);
+- ``delay``: seconds by which the output acts late (``posture_mj.controllers.Delayed``; a
+  delay line in the plugin state of ``slots`` entries, which the engine sizes from the
+  control period with :meth:`NativeLaw.for_control_period`).
 
 The engine writes each path's parameters and the hold into its replica's plugin state, so one
 compiled model serves every gain and control rate.
@@ -22,7 +25,7 @@ compiled model serves every gain and control rate.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -41,6 +44,14 @@ class NativeLaw:
     actuators: tuple[int, ...]
     params: np.ndarray
     index: str = "shared"
+    delay: float = 0.0
+    slots: int = 0
+
+    def for_control_period(self, period: float) -> NativeLaw:
+        """This law with its delay line sized for updates every ``period`` seconds: the
+        updates of one delay plus two (plus one as margin), none without a delay."""
+        slots = int(self.delay // period) + 3 if self.delay > 0 else 0
+        return replace(self, slots=slots)
 
     @property
     def n(self) -> int:
@@ -66,9 +77,11 @@ def n_params(law: str, n: int) -> int:
     return 2 * n * n + n if law == "linear" else len(ONOFF_SCALARS) + n * n + n
 
 
-def state_size(law: str, n: int) -> int:
-    """Plugin state per group (replica): held ``u`` (n), the hold, the parameters."""
-    return n + 1 + n_params(law, n)
+def state_size(law: str, n: int, slots: int = 0) -> int:
+    """Plugin state per group (replica): held ``u`` (n), the hold, the parameters, and with a
+    delay line (``slots`` > 0) the delay, the last update's step, the queue's count and head
+    and ``slots`` entries ``[t, u]``."""
+    return n + 1 + n_params(law, n) + (4 + slots * (1 + n) if slots > 0 else 0)
 
 
 def linear_params(gain: np.ndarray, offset: np.ndarray) -> np.ndarray:
@@ -95,11 +108,15 @@ def add_plugin(spec, law: NativeLaw, instance: str = "posture_mj_feedback",
     spec.activate_plugin(PLUGIN_NAME)
     inst = spec.add_plugin(name=instance, plugin_name=PLUGIN_NAME, active=True)
     config = {"n": str(law.n), "law": law.law, "groups": str(int(groups))}
+    if law.slots:
+        config["slots"] = str(int(law.slots))
     if config_params:
         if law.index != "shared":
             raise ValueError("per-path parameters cannot go into one instance config")
         config["params"] = " ".join(repr(float(v)) for v in np.asarray(law.params).ravel())
         config["hold"] = str(int(hold))
+        if law.slots:
+            config["delay"] = repr(float(law.delay))
     inst.config = config
     targets = [spec.actuators[int(a)] for a in law.actuators] if actuators is None else \
         [spec.actuator(name) for name in actuators]

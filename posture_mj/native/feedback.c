@@ -24,6 +24,15 @@
  * and sums in the same order, zero coefficients skipped, no fused multiply-add (the build uses
  * -ffp-contract=off).
  *
+ * Delay (config "slots" > 0): the output acts `delay` seconds late, u(t) = law(t - delay),
+ * exactly as posture_mj.controllers.Delayed: at each update the law's output is queued with
+ * its time t_k = k * timestep, and the output is the newest queued one with
+ * t <= t_k - delay + 1e-9 (the first one, from t = 0, until `delay` has elapsed: a constant
+ * initial history).  The queue is a ring of `slots` entries in the plugin state, which
+ * must hold the updates of one delay plus two (the engine sizes it from the control
+ * period).  An update is queued once per step number (k_last), so extra forwards at an
+ * update step change nothing here either.
+ *
  * Groups: one instance may drive `groups` groups of n actuators (its actuators in id order,
  * n consecutive ones per group), each with its own state; the engine uses one instance per
  * simulation with one group per replica (a plugin instance costs MuJoCo a dispatch per
@@ -39,8 +48,11 @@
  * parameters), groups one after the other:
  *   [0, n)         held feedback u
  *   n              hold (steps, as a number)
- *   n + 1 ...      params (as in the config)
- * reset copies the config into every group's state and zeroes u.
+ *   n + 1 ...      params (np, as in the config)
+ *   then, with slots > 0: delay (s), k_last, count, head, and the ring: slots entries of
+ *                  [t, u (n)]
+ * reset copies the config into every group's state (delay from the config attribute
+ * "delay") and zeroes u and the queue.
  */
 
 #include <math.h>
@@ -56,11 +68,13 @@
 #define ONOFF_SCALARS 10
 #define MAX_N 32
 
-static const char* const kAttributes[] = {"n", "groups", "law", "hold", "params"};
+static const char* const kAttributes[] = {"n", "groups", "law", "hold", "params", "slots",
+                                          "delay"};
 
 /* per-MjData data: the instance's actuators and their joints' addresses */
 typedef struct {
   int n;       /* actuators per group */
+  int slots;   /* delay-line entries per group (0: no delay) */
   int groups;  /* groups (the engine: one per replica) */
   int law;
   int* act;    /* n * groups actuator ids */
@@ -85,12 +99,18 @@ static int n_params(int law, int n) {
   return law == LAW_LINEAR ? 2 * n * n + n : ONOFF_SCALARS + n * n + n;
 }
 
+/* state per group: u, hold, params, and with a delay line its 4 scalars and ring */
+static int group_size(int law, int n, int slots) {
+  return n + 1 + n_params(law, n) + (slots > 0 ? 4 + slots * (1 + n) : 0);
+}
+
 static int nstate(const mjModel* m, int instance) {
   int n = config_int(m, instance, "n", 0);
   int groups = config_int(m, instance, "groups", 1);
   int law = config_law(m, instance);
-  if (n <= 0 || n > MAX_N || law < 0 || groups < 1) return 0;
-  return groups * (n + 1 + n_params(law, n));
+  int slots = config_int(m, instance, "slots", 0);
+  if (n <= 0 || n > MAX_N || law < 0 || groups < 1 || slots < 0) return 0;
+  return groups * group_size(law, n, slots);
 }
 
 static void reset(const mjModel* m, mjtNum* state, void* data, int instance) {
@@ -99,7 +119,9 @@ static void reset(const mjModel* m, mjtNum* state, void* data, int instance) {
   int groups = config_int(m, instance, "groups", 1);
   int law = config_law(m, instance);
   if (n <= 0 || n > MAX_N || law < 0 || groups < 1) return;
-  int np = n_params(law, n), size = n + 1 + np;
+  int slots = config_int(m, instance, "slots", 0);
+  if (slots < 0) return;
+  int np = n_params(law, n), size = group_size(law, n, slots);
   memset(state, 0, sizeof(mjtNum) * (size_t)(groups * size));
   int hold = config_int(m, instance, "hold", 1);
   state[n] = hold < 1 ? 1 : hold;
@@ -110,6 +132,11 @@ static void reset(const mjModel* m, mjtNum* state, void* data, int instance) {
     if (end == s) break;
     state[n + 1 + i] = v;
     s = end;
+  }
+  if (slots > 0) {
+    const char* ds = mj_getPluginConfig(m, instance, "delay");
+    state[n + 1 + np] = (ds && *ds) ? strtod(ds, NULL) : 0.0;
+    state[n + 1 + np + 1] = -1.0;  /* k_last: no update queued yet */
   }
   for (int g = 1; g < groups; g++) {  /* every group starts from the config */
     memcpy(state + g * size, state, sizeof(mjtNum) * (size_t)size);
@@ -160,9 +187,15 @@ static int init(const mjModel* m, mjData* d, int instance) {
     mju_warning(PLUGIN_NAME ": config 'groups' must be a positive integer");
     return -1;
   }
+  int slots = config_int(m, instance, "slots", 0);
+  if (slots < 0 || slots == 1) {
+    mju_warning(PLUGIN_NAME ": config 'slots' (delay line) must be 0 or at least 2");
+    return -1;
+  }
   Instance* p = new_instance(n, groups);
   if (!p) return -1;
   p->law = law;
+  p->slots = slots;
   int found = 0, total = n * groups;
   for (int a = 0; a < m->nu; a++) {
     if (m->actuator_plugin[a] != instance) continue;
@@ -204,6 +237,7 @@ static void copy(mjData* dest, const mjModel* m, const mjData* src, int instance
   if (p) {
     size_t total = sizeof(int) * (size_t)s->n * (size_t)s->groups;
     p->law = s->law;
+    p->slots = s->slots;
     memcpy(p->act, s->act, total);
     memcpy(p->qadr, s->qadr, total);
     memcpy(p->dadr, s->dadr, total);
@@ -280,20 +314,57 @@ static void onoff_law(const Instance* p, int g, const mjData* d, const mjtNum* p
   }
 }
 
+static void evaluate(const Instance* p, int g, const mjData* d, const mjtNum* prm,
+                     mjtNum* u) {
+  if (p->law == LAW_LINEAR) {
+    linear_law(p, g, d, prm, u);
+  } else {
+    onoff_law(p, g, d, prm, u);
+  }
+}
+
+/* the update at step k with a delay line (dl: delay, k_last, count, head, ring): queue the
+ * law's output, drop the entries that are due, output the oldest kept (Delayed.__call__) */
+static void delayed_update(const Instance* p, int g, const mjModel* m, const mjData* d,
+                           const mjtNum* prm, mjtNum* dl, long step, mjtNum* u) {
+  int n = p->n, slots = p->slots, width = 1 + n;
+  int count = (int)dl[2], head = (int)dl[3];
+  mjtNum* ring = dl + 4;
+  if (count > 0 && (long)dl[1] == step) return;  /* this step's update is queued already */
+  mjtNum t = (mjtNum)step * m->opt.timestep;
+  if (count == slots) {  /* full (a ring sized too small): drop the oldest */
+    head = (head + 1) % slots;
+    count--;
+  }
+  mjtNum* entry = ring + ((head + count) % slots) * width;
+  entry[0] = t;
+  evaluate(p, g, d, prm, entry + 1);
+  count++;
+  mjtNum due = t - dl[0] + 1e-9;
+  while (count > 1 && ring[((head + 1) % slots) * width] <= due) {
+    head = (head + 1) % slots;
+    count--;
+  }
+  memcpy(u, ring + head * width + 1, sizeof(mjtNum) * (size_t)n);
+  dl[1] = (mjtNum)step;
+  dl[2] = count;
+  dl[3] = head;
+}
+
 static void compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
   if (!(capability_bit & mjPLUGIN_ACTUATOR)) return;
   const Instance* p = (const Instance*)d->plugin_data[instance];
   if (!p) return;
-  int n = p->n, size = n + 1 + n_params(p->law, n);
+  int n = p->n, np = n_params(p->law, n), size = group_size(p->law, n, p->slots);
   long step = lround(d->time / m->opt.timestep);
   for (int g = 0; g < p->groups; g++) {
     mjtNum* state = d->plugin_state + m->plugin_stateadr[instance] + g * size;
     long hold = (long)state[n];
     if (hold <= 1 || step % hold == 0) {
-      if (p->law == LAW_LINEAR) {
-        linear_law(p, g, d, state + n + 1, state);
+      if (p->slots > 0) {
+        delayed_update(p, g, m, d, state + n + 1, state + n + 1 + np, step, state);
       } else {
-        onoff_law(p, g, d, state + n + 1, state);
+        evaluate(p, g, d, state + n + 1, state);
       }
     }
     const int* act = p->act + g * n;

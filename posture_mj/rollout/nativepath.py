@@ -22,6 +22,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from ..controllers import Delayed
 from ..errors import PostureError
 from ..native import LAWS, NativeLaw, state_size
 from .inputs import ControlInputs
@@ -34,15 +35,26 @@ def _owner(cls: type, name: str) -> type | None:
     return next((c for c in cls.__mro__ if name in c.__dict__), None)
 
 
+def _unfit(controller: Any) -> str | None:
+    """Why ``controller`` (or the law a ``Delayed`` wraps) has no native law, or None."""
+    name = getattr(controller, "name", type(controller).__name__)
+    if getattr(controller, "native_spec", None) is None:
+        return f"controller {name!r} has no native path"
+    if _owner(type(controller), "__call__") is not _owner(type(controller), "native_spec"):
+        return (f"controller {name!r} ({type(controller).__name__}) redefines __call__ "
+                "without native_spec")
+    if isinstance(controller, Delayed):
+        return _unfit(controller.inner)
+    return None
+
+
 def _why_not(request: Any, controller: Any) -> tuple[NativeLaw | None, str]:
     """The lane's law, or None and the reason for the Python path."""
     name = getattr(controller, "name", type(controller).__name__)
-    spec = getattr(controller, "native_spec", None)
-    if spec is None:
-        return None, f"controller {name!r} has no native path"
-    if _owner(type(controller), "__call__") is not _owner(type(controller), "native_spec"):
-        return None, (f"controller {name!r} ({type(controller).__name__}) redefines __call__ "
-                      "without native_spec")
+    unfit = _unfit(controller)
+    if unfit is not None:
+        return None, unfit
+    spec = controller.native_spec
     m = request.model.mjmodel
     if m.opt.integrator != int(mujoco.mjtIntegrator.mjINT_EULER):
         return None, "the native plugin is held over a step: Euler integrator only"
@@ -60,7 +72,7 @@ def _why_not(request: Any, controller: Any) -> tuple[NativeLaw | None, str]:
                            f"actuators needs {law.n_params} parameters")
     if law.index == "path" and int(request.path_ids.max()) >= len(law.params):
         return None, f"controller {name!r} has per-path parameters for fewer paths"
-    return law, "native"
+    return law.for_control_period(request.ctrl_every * request.dt), "native"
 
 
 def native_law(request: Any, controller: Any) -> tuple[NativeLaw | None, str]:
@@ -93,7 +105,7 @@ class NativeDrive:
         self.rows3 = sims.bind("ctrl").reshape(nsim, replicas, nu)
         self.seg_rows = np.zeros((nsim, seg, replicas, nu))
         self.seg_control = self.seg_rows.reshape(nsim, seg, replicas * nu)
-        size = state_size(law.law, law.n)
+        size = state_size(law.law, law.n, law.slots)
         state = sims.bind("plugin_state")
         if state.shape[1] != replicas * size:
             raise PostureError("internal: the native plugin state is not one group per "
@@ -103,9 +115,12 @@ class NativeDrive:
         if not np.shares_memory(self.state3, state):
             raise PostureError("internal: the plugin state is not a view")
         rows = np.zeros((nsim * replicas, size))  # padding replicas: no feedback
-        k = law.n
+        k, np_ = law.n, law.n_params
         rows[:, k] = hold
-        rows[:len(params), k + 1:] = params
+        rows[:len(params), k + 1:k + 1 + np_] = params
+        if law.slots:  # the delay line: its delay, an empty queue
+            rows[:, k + 1 + np_] = law.delay
+            rows[:, k + 2 + np_] = -1.0
         self.state3[...] = rows.reshape(self.state3.shape)
         self.cols = np.asarray(law.actuators)
 
@@ -113,7 +128,7 @@ class NativeDrive:
         """After a block is drawn (nothing to prepare)."""
 
     def park(self, dead: np.ndarray) -> None:
-        """Ended rows: no feedback (parameters and held output zero)."""
+        """Ended rows: no feedback (parameters, held output and any delay line zero)."""
         k = self.law.n
         mask = np.asarray(dead).reshape(self.state3.shape[:2])
         self.state3[mask, :k] = 0.0
