@@ -24,7 +24,10 @@ Cases (DIP on a platform, ``state_feedback`` with K of (C-1), sigma_w = 0.4, sig
 (f) ``native``: the engine with the controller inside MuJoCo's step (``simulate(native=True)``,
     :mod:`posture_mj.native`; the (b) cases are the Python path, ``native=False``), for one
     path (against (a) ``raw_mujoco``, the same model stepped open loop in C) and for N paths
-    (against (b) and (d)); when the plugin cannot be built these cases are skipped.
+    (against (b) and (d)); ``raw_native`` is its physics floor: the native layout (the
+    plugin's model, its lanes and replicas) stepped by ``Batch.rollout`` in the engine's
+    segments with zero inputs, no draws and no records.  When the plugin cannot be built
+    these cases are skipped.
 
 Then one batch of the indirect approach (the base row and 8 finite-difference rows of
 ``state_feedback_rows``, noise off, 100 s of base data; 2 s with ``quick``) on the Python and
@@ -134,6 +137,48 @@ def _raw_packed(model, n_paths: int, n_steps: int, n_threads: int) -> Callable[[
     return run
 
 
+def _raw_native(model, n_paths: int, n_steps: int, n_threads: int,
+                seg: int) -> Callable[[], None] | None:
+    """The native path's physics floor: its layout stepped in segments of ``seg`` steps."""
+    if not _native_available():
+        return None
+    import threading
+
+    from .controllers import make
+    from .rollout.lane import split
+    from .rollout.packing import choose_replicas, rollout_model
+    from .rollout.request import choose_lanes
+
+    law = make("state_feedback", model).native_spec(model.default_dt)
+    lanes = choose_lanes(model, n_paths, n_threads)
+    lane_threads = max(1, n_threads // lanes)
+    batches = []
+    for rows in split(n_paths, lanes):
+        n_lane = rows.stop - rows.start
+        r = choose_replicas(model, n_lane, lane_threads)
+        m, _ = rollout_model(model, r, plugin=law)
+        b = mujoco.batch.Batch(m, nsim=-(-n_lane // r), nthread=min(lane_threads, n_lane))
+        b.reset()
+        ps = b.bind("plugin_state").reshape(b.nsim, r, -1)
+        ps[..., law.n] = 1.0
+        ps[..., law.n + 1:] = law.params
+        batches.append(b)
+
+    def steps(b: mujoco.batch.Batch) -> None:
+        for _ in range(n_steps // seg):
+            b.rollout(seg, record=())
+
+    def run() -> None:
+        threads = [threading.Thread(target=steps, args=(b,)) for b in batches[1:]]
+        for t in threads:
+            t.start()
+        steps(batches[0])
+        for t in threads:
+            t.join()
+
+    return run
+
+
 def _naive_python(model, n_steps: int) -> Callable[[], None]:
     m = model.mjmodel
     d = mujoco.MjData(m)
@@ -184,6 +229,11 @@ def _engine(model, n_paths: int, n_steps: int, n_threads: int,
                  sample_rate=100.0, progress=False, native=native)
 
     return run
+
+
+def _sample_every(model) -> int:
+    """Physics steps per 100 Hz sample at the model's default step (the native segments)."""
+    return max(1, round(0.01 / model.default_dt))
 
 
 def _native_available() -> bool:
@@ -366,6 +416,9 @@ def _native_ratios(cases: dict[str, Any], n_paths: int, c: dict[str, float]) -> 
         out["native / numpy_em(solve)"] = many / c["numpy_em"]
         out["native / numpy_em(closed_form)"] = many / c["numpy_cf"]
         out["native / raw_packed"] = many / c["raw_packed"]
+    if many and c.get("raw_native"):
+        out["native / raw_native (its physics floor)"] = many / c["raw_native"]
+        out["raw_native / engine (Python path)"] = c["raw_native"] / c["engine"]
     return out
 
 
@@ -412,6 +465,8 @@ def run_benchmarks(quick: bool = False, json_path: str | None = None,
         ("(f) native (1 path)", _engine(model, 1, raw_steps, 1, None, native=True), raw_steps),
         (f"(f) native (N={n_paths}, control at physics rate)",
          _engine(model, n_paths, steps, threads, None, native=True), steps * n_paths),
+        (f"    raw_native (N={n_paths}, the native layout open loop)",
+         _raw_native(model, n_paths, steps, threads, _sample_every(model)), steps * n_paths),
         (f"(f) native (N={n_paths}, control at 1 kHz)",
          _engine(model, n_paths, steps, threads, 1000.0, native=True), steps * n_paths),
         ("(c) naive_python (per-path mj_step loop)", _naive_python(model, naive_steps),
@@ -443,9 +498,9 @@ def run_benchmarks(quick: bool = False, json_path: str | None = None,
             times[name].append(_median_time(fn, 1))
     for name, fn, work in cases:
         if fn is None:
-            results["cases"][name.strip()] = {"us_per_path_step": None,
-                                              "note": "numba not installed"}
-            echo(f"  {name:56s}   (numba not installed)")
+            why = "numba not installed" if "numba" in name else "native plugin unavailable"
+            results["cases"][name.strip()] = {"us_per_path_step": None, "note": why}
+            echo(f"  {name:56s}   ({why})")
             continue
         us = 1e6 * statistics.median(times[name]) / work
         results["cases"][name.strip()] = {
