@@ -75,6 +75,8 @@ PAPER_TABLE2 = {
         "mean": [956.78, 181.92, 162.68, 46.68, 47.32, 58.77, 285.14, 33.66],
         "sd": [12.56, 5.50, 22.85, 8.54, 4.56, 2.01, 7.92, 2.99]},
 }
+#: The true values Table 2's means are printed against (K24 = 35 there; (C-1): 26).
+PAPER_TABLE2_TRUE = np.array([950.0, 185.0, 175.0, 50.0, 45.0, 60.0, 290.0, 35.0])
 #: Paper, Table 1 (sigma_w = 0.4): RMS of the reconstruction per cost variant.
 PAPER_TABLE1 = {
     "exclude_velocities": {"theta1": 0.0002, "theta1dot": 0.0004, "theta2": 0.0003,
@@ -530,17 +532,26 @@ def _figures(out: Path, sig, ia, table3, pipes) -> list[str]:
 
     fig, axes = plt.subplots(1, 2, figsize=(13, 4.5), sharey=True)
     for ax, name, title in ((axes[0], "t12_noisefree", "noise-free base data"),
-                            (axes[1], "t12_noisy", r"base data with $\sigma_v$ = 0.5")):
+                            (axes[1], "t12_noisy", r"$\sigma_v$ = 0.5 (paper vs its K24 = 35)")):
         for k, v in enumerate(VARIANTS):
             e = ia[name][v]
-            ax.errorbar(x + 0.15 * (k - 1.5), (np.array(e["mean"]) - true) / row_scale * 100,
-                        yerr=np.array(e["sd"]) / row_scale * 100, fmt="o", capsize=2,
-                        label=v.replace("_", " "))
+            bar = ax.errorbar(x + 0.18 * (k - 1.5) - 0.04,
+                              (np.array(e["mean"]) - true) / row_scale * 100,
+                              yerr=np.array(e["sd"]) / row_scale * 100, fmt="o", capsize=2,
+                              label=v.replace("_", " "))
+            if name == "t12_noisy" and v in PAPER_TABLE2:  # the paper's, against its own
+                paper = PAPER_TABLE2[v]  # printed true values (K24 = 35)
+                ax.errorbar(x + 0.18 * (k - 1.5) + 0.04,
+                            (np.array(paper["mean"]) - PAPER_TABLE2_TRUE) / row_scale * 100,
+                            yerr=np.array(paper["sd"]) / row_scale * 100, fmt="s", mfc="none",
+                            capsize=2, color=bar[0].get_color(),
+                            label=f"paper Table 2, {v.replace('_', ' ')}")
         ax.axhline(0, color="k", lw=1)
         ax.set_xticks(x, GAIN_NAMES)
         ax.set_title(rf"Tables 1-2: IA at $\sigma_w$ = 0.4, {title}")
     axes[0].set_ylabel("error (% of the row's largest true gain), mean $\\pm$ SD")
     axes[0].legend(fontsize=8)
+    axes[1].legend(fontsize=7, ncol=2)
     fig.tight_layout()
     f = out / "tables12_ia_cost_variants.png"
     save_figure(fig, f, dpi=110)  # atomic
