@@ -115,6 +115,33 @@ def test_native_bits_do_not_depend_on_layout(layout):
         assert np.array_equal(getattr(alone, f)[0], getattr(ref, f)[4]), f
 
 
+def test_delayed_bits_do_not_depend_on_layout_and_survive_a_redo(rollout):
+    """The delay line is per replica and part of the snapshot: the same bits in every layout,
+    and a diverging neighbour (its segment redone step by step) changes no other row."""
+    dip = pm.load_model("dip_platform")
+    base = dict(model=dip, duration=0.5, perturbation=WhiteNoise(0.4), seed=9,
+                control_rate=500.0)
+
+    def delayed():
+        return Delayed(make("state_feedback", dip), 0.02)
+
+    ref = _run(True, controller=delayed(), n_paths=6, replicas=1, n_threads=1, **base)
+    assert ref.metadata["native"] is True
+    for layout in (dict(replicas=3, n_threads=2), dict(replicas=2, n_threads=1),
+                   dict(replicas=6, n_threads=1)):  # a controller object runs in one lane
+        _same(ref, _run(True, controller=delayed(), n_paths=6, **layout, **base))
+    gains = np.stack([DIP_GAINS_C1, -50 * DIP_GAINS_C1, DIP_GAINS_C1])
+    rows = Delayed(make("state_feedback_rows", dip, gains=gains), 0.02)
+    nat, r = rollout(dip, controller=rows, duration=2.0, paths=[0, 1, 2], n_paths=3,
+                     perturbation=WhiteNoise(0.4), seed=5, fall_angle=False, replicas=3,
+                     n_threads=1, progress=False, native=True)
+    assert r.lanes[0].stepper.redone >= 1 and nat.end_reason[1].startswith("unstable")
+    alone = _run(True, model=dip, controller=Delayed(make("state_feedback", dip), 0.02),
+                 duration=2.0, paths=[2], n_paths=1, perturbation=WhiteNoise(0.4), seed=5,
+                 fall_angle=False)
+    assert np.array_equal(alone.qpos[0], nat.qpos[2])
+
+
 def test_diverging_replica_does_not_disturb_its_neighbours(rollout):
     """A row with destabilising gains diverges inside a Batch.rollout segment; the segment is
     redone step by step from its snapshot (with the plugin state) and the other rows keep

@@ -36,7 +36,7 @@ Settings the paper leaves unstated, and the choices made (both are reported wher
 * the initial guesses of the IA: ``K (1 + 0.2 U(-1, 1))`` per path;
 * ``f_c`` of stop criterion 3: 1e6;
 * the IA time step: the paper's 100 s base data, at a coarser step than the DA's (see
-  ``results.json["protocol"]``), because the IA's 200 optimisations each simulate some 10-40
+  ``results.json["protocol"]``), because the IA's 200 optimisations each simulate some 5-40
   batches of 9 rows x 100 s; the IA simulates at the same step as its base data, so the true
   gains reproduce noise-free base data exactly at any step.
 """
