@@ -99,13 +99,11 @@ def _raw_batch(model, n_paths: int, n_steps: int, n_threads: int) -> Callable[[]
     return run
 
 
-def _raw_packed(model, n_paths: int, n_steps: int, n_threads: int) -> Callable[[], None]:
-    """Open-loop stepping of the engine's own layout, the floor of the engine's physics: the
-    lanes it would use (each a batch in its own thread), the replicas per simulation, the
-    stages it skips (and the actuation stage, for plain joint motors), without control or
-    noise."""
-    import threading
-
+def _layout_batches(model, n_paths: int, n_threads: int,
+                    plugin: Any = None) -> list[mujoco.batch.Batch]:
+    """One ``Batch`` per lane of the engine's layout (its lanes, replicas per simulation and
+    skipped stages; with ``plugin``, the native path's model with the law's parameters in
+    every replica's plugin state)."""
     from .rollout.lane import split
     from .rollout.packing import choose_replicas, rollout_model
     from .rollout.request import choose_lanes
@@ -116,15 +114,22 @@ def _raw_packed(model, n_paths: int, n_steps: int, n_threads: int) -> Callable[[
     for rows in split(n_paths, lanes):  # as the engine splits
         n_lane = rows.stop - rows.start
         r = choose_replicas(model, n_lane, lane_threads)
-        m, _ = rollout_model(model, r)
+        m, _ = rollout_model(model, r, plugin=plugin)
         nsim = -(-n_lane // r)
         b = mujoco.batch.Batch(m, nsim=nsim, nthread=min(lane_threads, nsim))
         b.reset()
+        if plugin is not None:
+            ps = b.bind("plugin_state").reshape(nsim, r, -1)
+            ps[..., plugin.n] = 1.0
+            ps[..., plugin.n + 1:] = plugin.params
         batches.append(b)
+    return batches
 
-    def steps(b: mujoco.batch.Batch) -> None:
-        for _ in range(n_steps):
-            b.step()
+
+def _in_lanes(batches: list[mujoco.batch.Batch],
+              steps: Callable[[mujoco.batch.Batch], None]) -> Callable[[], None]:
+    """``steps`` of every lane's batch, each lane in its own thread (as ``run_lanes``)."""
+    import threading
 
     def run() -> None:
         threads = [threading.Thread(target=steps, args=(b,)) for b in batches[1:]]
@@ -135,6 +140,18 @@ def _raw_packed(model, n_paths: int, n_steps: int, n_threads: int) -> Callable[[
             t.join()
 
     return run
+
+
+def _raw_packed(model, n_paths: int, n_steps: int, n_threads: int) -> Callable[[], None]:
+    """Open-loop stepping of the engine's own layout, the floor of the engine's physics: the
+    lanes it would use (each a batch in its own thread), the replicas per simulation, the
+    stages it skips (and the actuation stage, for plain joint motors), without control or
+    noise."""
+    def steps(b: mujoco.batch.Batch) -> None:
+        for _ in range(n_steps):
+            b.step()
+
+    return _in_lanes(_layout_batches(model, n_paths, n_threads), steps)
 
 
 def _raw_native(model, n_paths: int, n_steps: int, n_threads: int,
@@ -142,41 +159,15 @@ def _raw_native(model, n_paths: int, n_steps: int, n_threads: int,
     """The native path's physics floor: its layout stepped in segments of ``seg`` steps."""
     if not _native_available():
         return None
-    import threading
-
     from .controllers import make
-    from .rollout.lane import split
-    from .rollout.packing import choose_replicas, rollout_model
-    from .rollout.request import choose_lanes
 
     law = make("state_feedback", model).native_spec(model.default_dt)
-    lanes = choose_lanes(model, n_paths, n_threads)
-    lane_threads = max(1, n_threads // lanes)
-    batches = []
-    for rows in split(n_paths, lanes):
-        n_lane = rows.stop - rows.start
-        r = choose_replicas(model, n_lane, lane_threads)
-        m, _ = rollout_model(model, r, plugin=law)
-        b = mujoco.batch.Batch(m, nsim=-(-n_lane // r), nthread=min(lane_threads, n_lane))
-        b.reset()
-        ps = b.bind("plugin_state").reshape(b.nsim, r, -1)
-        ps[..., law.n] = 1.0
-        ps[..., law.n + 1:] = law.params
-        batches.append(b)
 
     def steps(b: mujoco.batch.Batch) -> None:
         for _ in range(n_steps // seg):
             b.rollout(seg, record=())
 
-    def run() -> None:
-        threads = [threading.Thread(target=steps, args=(b,)) for b in batches[1:]]
-        for t in threads:
-            t.start()
-        steps(batches[0])
-        for t in threads:
-            t.join()
-
-    return run
+    return _in_lanes(_layout_batches(model, n_paths, n_threads, law), steps)
 
 
 def _naive_python(model, n_steps: int) -> Callable[[], None]:
