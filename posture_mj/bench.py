@@ -160,8 +160,10 @@ def _raw_native(model, n_paths: int, n_steps: int, n_threads: int,
     if not _native_available():
         return None
     from .controllers import make
+    from .rollout.nativepath import in_layout
 
-    law = make("state_feedback", model).native_spec(model.default_dt)
+    # the engine's layout for the law (applied mode for the DIP's plain motors), no noise
+    law = in_layout(make("state_feedback", model).native_spec(model.default_dt), model, None)
 
     def steps(b: mujoco.batch.Batch) -> None:
         for _ in range(n_steps // seg):

@@ -21,9 +21,11 @@ import pytest
 
 import posture_mj as pm
 from posture_mj.controllers import SimState, make
-from posture_mj.native import add_plugin, build
+from posture_mj.native import add_plugin, build, noise_offset
 from posture_mj.perturbations import WalkingBase, WhiteNoise
+from posture_mj.rollout import streams
 from posture_mj.rollout.inputs import ControlInputs
+from posture_mj.rollout.linalg import apply_matrix
 from posture_mj.rollout.packing import replicated_model
 from posture_mj.rollout.request import make_request
 
@@ -336,3 +338,94 @@ def test_environment_switch_disables_the_native_path(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == ("False | native feedback plugin unavailable: disabled by "
                                    "POSTURE_MJ_NATIVE=0")
+
+
+def _noise_model(mode, noise=2):
+    """DIP with ``state_feedback`` in the config, ``mode`` and ``noise`` variates per step."""
+    model = pm.load_model("dip_platform")
+    ctrl = make("state_feedback", model)
+    law = ctrl.native_spec(model.default_dt).in_layout(mode, noise)
+    spec = model.spec()
+    add_plugin(spec, law, config_params=True)
+    m = spec.compile()
+    if mode == "applied":
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+    return model, ctrl, law, m
+
+
+def _seed_noise(d, law, b, words):
+    at = noise_offset(law.law, law.n, law.slots)
+    d.plugin_state[at] = -1.0
+    d.plugin_state[at + 1:at + 5] = words.view(np.float64)
+    d.plugin_state[at + 5:at + 5 + b.size] = b.ravel()
+    return at + 5 + b.size  # where f lies
+
+
+def test_in_step_noise_is_numpys_variates_once_per_step():
+    """The plugin's noise ``f = B xi`` is ``apply_matrix`` of the variates that numpy's
+    ``Generator(SFC64).standard_normal`` gives for the same state, bit for bit, one draw per
+    step number (three forwards per step change nothing); the force is ``ctrl + (u + f)``."""
+    model, ctrl, law, m = _noise_model("actuator")
+    b = ctrl.noise_matrix(model.default_dt)
+    assert b.shape == (2, 2) and b[1, 0] == 0.0  # a skipped zero coefficient
+    words = streams.generator_words(5, [7], streams.CONTROLLER)[0]
+    xi = streams.path_generator(5, 7, streams.CONTROLLER).standard_normal((300, 2))
+    ref = apply_matrix(xi, b)
+    d = mujoco.MjData(m)
+    f_at = _seed_noise(d, law, b, words)
+    cols = np.asarray(law.actuators)
+    for k in range(300):
+        d.ctrl[:] = 0.0
+        for _ in range(3):
+            mujoco.mj_forward(m, d)
+        f = d.plugin_state[f_at:f_at + law.n]
+        assert np.array_equal(f, ref[k]), k
+        assert np.array_equal(d.actuator_force[cols], d.plugin_state[:law.n] + f)
+        mujoco.mj_step(m, d)
+    assert np.abs(d.qpos).max() > 1e-4  # the noise moved the pendulum
+
+
+def test_applied_mode_equals_actuator_mode():
+    """Applied mode (``qfrc_applied`` in the position-sensor stage, actuation off, the base
+    force given as ``gear ctrl`` in ``qfrc_applied``) steps the same bits as actuator mode,
+    with in-step noise, through ``mujoco.rollout``."""
+    from posture_mj.rollout.packing import direct_joint_forces
+
+    req, add = _case("dip_platform", "state_feedback", WhiteNoise(0.4), duration=1.0)
+    runs = []
+    for mode in ("actuator", "applied"):
+        model, ctrl, law, m = _noise_model(mode)
+        m.opt.timestep = req.dt
+        d = _state(m, req)
+        _seed_noise(d, law, ctrl.noise_matrix(req.dt),
+                    streams.generator_words(3, [0], streams.CONTROLLER)[0])
+        s0 = np.empty(mujoco.mj_stateSize(m, FULL))
+        mujoco.mj_getState(m, d, s0, FULL)
+        base = np.zeros_like(add[:, 0])  # the base acceleration only (noise: in the step)
+        base[:, model.base.actuator_ids] = add[:, 0, model.base.actuator_ids]
+        if mode == "actuator":
+            control, spec = base, CTRL
+        else:
+            dofs, gear = direct_joint_forces(model.mjmodel)
+            qfrc = np.zeros((len(add), m.nv))
+            qfrc[:, dofs] = gear * base
+            control = np.concatenate([np.zeros_like(base), qfrc], axis=1)
+            spec = CTRL | int(mujoco.mjtState.mjSTATE_QFRC_APPLIED)
+        state, _ = mujoco.rollout.rollout(m, d, s0[None], control[None], control_spec=spec)
+        runs.append(state[0, :, 1:1 + m.nq])
+    assert np.abs(runs[0]).max() > 1e-3
+    assert np.array_equal(runs[0], runs[1])
+
+
+def test_a_numpy_without_its_random_library_builds_a_plugin_without_noise(tmp_path,
+                                                                          monkeypatch):
+    """Without ``libnpyrandom.a`` the source still compiles (no in-step noise; the engine
+    then draws the noise itself)."""
+    cc = build.compiler()
+    if cc is None:
+        pytest.skip("no C compiler")
+    monkeypatch.setattr(build, "npyrandom", lambda: None)
+    assert not build.noise_built()
+    target = tmp_path / "plain.so"
+    build._compile(cc, target)
+    assert target.stat().st_size > 0

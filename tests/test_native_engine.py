@@ -202,3 +202,36 @@ def test_cli_controllers_shows_the_native_paths(capsys):
     i = next(k for k, line in enumerate(out) if line.split()[0] == "passive")
     assert "native path" not in out[i + 1]
     assert out[-1].startswith("native plugin: ") and out[-1].endswith("(built)")
+
+
+def test_layout_mirrors_the_python_path():
+    """Plain joint motors: applied mode; the controller noise in the step when the law drives
+    exactly the joint actuators (else the engine draws it, in actuator mode); other
+    actuators: actuator mode."""
+    from types import SimpleNamespace
+
+    from posture_mj.rollout.nativepath import in_layout
+
+    dip = pm.load_model("dip_platform")
+    ctrl = make("state_feedback", dip)
+    law, b = ctrl.native_spec(dip.default_dt), ctrl.noise_matrix(dip.default_dt)
+    assert (in_layout(law, dip, b).mode, in_layout(law, dip, b).noise) == ("applied", 2)
+    assert (in_layout(law, dip, None).mode, in_layout(law, dip, None).noise) == ("applied", 0)
+    subset = type(law)(law.law, law.actuators[:1], law.params)
+    assert (in_layout(subset, dip, b).mode, in_layout(subset, dip, b).noise) == ("actuator", 0)
+    geared = dip.mjmodel.__copy__()
+    geared.actuator_gainprm[0, 0] = 2.0  # not a plain motor: MuJoCo's actuators
+    other = SimpleNamespace(mjmodel=geared, joint_actuators=dip.joint_actuators)
+    assert (in_layout(law, other, b).mode, in_layout(law, other, b).noise) == ("actuator", 2)
+
+
+def test_engine_drawn_noise_when_the_plugin_has_none(monkeypatch):
+    """A plugin built without numpy's ziggurat: the engine draws the noise into ``ctrl``
+    (actuator mode), still with the Python path's bits."""
+    from posture_mj.rollout import packing
+
+    monkeypatch.setattr(build, "noise_built", lambda: False)
+    packing._CACHE.clear()
+    kw = dict(model="dip_platform", controller="state_feedback", duration=0.3, n_paths=3,
+              seed=2, perturbation=WhiteNoise(0.4))
+    _same(_run(False, **kw), _run(True, **kw))

@@ -1,9 +1,11 @@
-"""Native (in-step) feedback: the ``posture_mj.feedback`` MuJoCo actuator plugin.
+"""Native (in-step) feedback: the ``posture_mj.feedback`` MuJoCo plugin.
 
 The plugin (``feedback.c``) computes ``actuator_force = ctrl + u`` for the joint actuators it
-drives, with ``u`` a state-feedback law evaluated inside MuJoCo's actuation stage and held for
-``hold`` physics steps (docstring of ``feedback.c``; build and cache: :mod:`.build`; the
-engine's use: :mod:`posture_mj.rollout.lane`; [docs/native.md](../../docs/native.md)).
+drives (or, in its applied mode, ``qfrc_applied = gear (ctrl + u)`` on their joints), with
+``u`` a state-feedback law evaluated inside MuJoCo's step and held for ``hold`` physics steps,
+plus optionally the controller noise drawn in the step (docstring of ``feedback.c``; build
+and cache: :mod:`.build`; the engine's use: :mod:`posture_mj.rollout.lane`;
+[docs/native.md](../../docs/native.md)).
 
 A controller offers a native path by a method ``native_spec(dt) -> NativeLaw | None``; the
 core knows no particular controller, only this description:
@@ -19,6 +21,14 @@ core knows no particular controller, only this description:
   delay line in the plugin state of ``slots`` entries, which the engine sizes from the
   control period with :meth:`NativeLaw.for_control_period`).
 
+The engine then chooses how the lane's model carries it (:meth:`NativeLaw.in_layout`):
+
+- ``mode``: ``"actuator"`` (``actuator_force = ctrl + u`` in the actuation stage) or
+  ``"applied"`` (``qfrc_applied = gear (ctrl + u)`` in the position-sensor stage, with
+  MuJoCo's actuation stage off, as the Python path steps plain joint motors);
+- ``noise``: standard normal variates per step of the controller noise ``B xi`` that the
+  plugin draws itself (0: none, or the engine draws it into ``ctrl``).
+
 The engine writes each path's parameters and the hold into its replica's plugin state, so one
 compiled model serves every gain and control rate.
 """
@@ -31,6 +41,8 @@ import numpy as np
 
 PLUGIN_NAME = "posture_mj.feedback"
 LAWS = ("linear", "onoff")
+#: How the plugin applies its output (config ``mode``).
+MODES = ("actuator", "applied")
 #: Scalars of the on-off law before its matrices (order of feedback.c).
 ONOFF_SCALARS = ("omega1", "omega2", "k", "g0", "gamma", "c0", "gravity", "inertia",
                  "phi_stiffness", "phi_damping")
@@ -46,6 +58,14 @@ class NativeLaw:
     index: str = "shared"
     delay: float = 0.0
     slots: int = 0
+    mode: str = "actuator"
+    noise: int = 0
+
+    def in_layout(self, mode: str, noise: int) -> NativeLaw:
+        """This law as a lane's model carries it (``mode``, ``noise``: module docstring)."""
+        if mode not in MODES or noise < 0:
+            raise ValueError(f"mode must be one of {MODES} and noise >= 0")
+        return replace(self, mode=mode, noise=int(noise))
 
     def for_control_period(self, period: float) -> NativeLaw:
         """This law with its delay line sized for updates every ``period`` seconds: the
@@ -77,11 +97,23 @@ def n_params(law: str, n: int) -> int:
     return 2 * n * n + n if law == "linear" else len(ONOFF_SCALARS) + n * n + n
 
 
-def state_size(law: str, n: int, slots: int = 0) -> int:
-    """Plugin state per group (replica): held ``u`` (n), the hold, the parameters, and with a
+def delay_offset(law: str, n: int) -> int:
+    """Where a group's delay line starts in its state (after ``u``, the hold, the params)."""
+    return n + 1 + n_params(law, n)
+
+
+def noise_offset(law: str, n: int, slots: int = 0) -> int:
+    """Where a group's noise block starts in its state (after the delay line)."""
+    return delay_offset(law, n) + (4 + slots * (1 + n) if slots > 0 else 0)
+
+
+def state_size(law: str, n: int, slots: int = 0, noise: int = 0) -> int:
+    """Plugin state per group (replica): held ``u`` (n), the hold, the parameters; with a
     delay line (``slots`` > 0) the delay, the last update's step, the queue's count and head
-    and ``slots`` entries ``[t, u]``."""
-    return n + 1 + n_params(law, n) + (4 + slots * (1 + n) if slots > 0 else 0)
+    and ``slots`` entries ``[t, u]``; with in-step noise (``noise`` = m > 0) the step last
+    drawn, the SFC64 generator's four 64-bit words (stored bit for bit), ``B`` (n x m) and
+    this step's ``f = B xi`` (n)."""
+    return noise_offset(law, n, slots) + (5 + n * noise + n if noise > 0 else 0)
 
 
 def linear_params(gain: np.ndarray, offset: np.ndarray) -> np.ndarray:
@@ -110,6 +142,10 @@ def add_plugin(spec, law: NativeLaw, instance: str = "posture_mj_feedback",
     config = {"n": str(law.n), "law": law.law, "groups": str(int(groups))}
     if law.slots:
         config["slots"] = str(int(law.slots))
+    if law.mode != "actuator":
+        config["mode"] = law.mode
+    if law.noise:
+        config["noise"] = str(int(law.noise))
     if config_params:
         if law.index != "shared":
             raise ValueError("per-path parameters cannot go into one instance config")
@@ -133,5 +169,5 @@ def available() -> bool:
     return ensure()[0]
 
 
-__all__ = ["LAWS", "PLUGIN_NAME", "NativeLaw", "add_plugin", "available", "linear_params",
-           "onoff_params", "state_size"]
+__all__ = ["LAWS", "MODES", "PLUGIN_NAME", "NativeLaw", "add_plugin", "available",
+           "delay_offset", "linear_params", "noise_offset", "onoff_params", "state_size"]

@@ -3,11 +3,15 @@
 The C source (``feedback.c``, shipped as package data) is compiled with the machine's C
 compiler against the headers that the installed mujoco wheel ships (``mujoco/include``) and
 linked to the wheel's own ``libmujoco.so.<version>`` (Python loads libmujoco ``RTLD_LOCAL``,
-so the plugin must name it to resolve MuJoCo's symbols).  The binary depends on the exact
-mujoco version (struct layouts), so it is cached per version and source:
+so the plugin must name it to resolve MuJoCo's symbols).  The in-step noise links numpy's
+own ziggurat statically (``numpy/random/lib/libnpyrandom.a``, with ``numpy/random/bitgen.h``
+from ``numpy.get_include()``), so its normal variates are numpy's bit for bit; a numpy without
+them gives a plugin without noise (:func:`noise_built`; the engine then draws the noise).
+The binary depends on the exact mujoco version (struct layouts) and on numpy's code, so it is
+cached per version and source:
 
     ``$POSTURE_MJ_NATIVE_CACHE`` or ``${XDG_CACHE_HOME:-~/.cache}/posture_mj/native``
-    ``/<mujoco version>-<sha256 of source, flags and compiler>/posture_mj_feedback.so``
+    ``/<mujoco version>-<sha256 of source, flags, compiler, numpy version>/posture_mj_feedback.so``
 
 Builders take a lock (``fcntl.flock`` on ``build.lock`` in that folder), compile into a
 temporary file and rename it into place, so concurrent processes never load a half-written
@@ -75,6 +79,22 @@ def mujoco_library() -> Path | None:
     return found[0] if found else None
 
 
+def npyrandom() -> tuple[Path, Path] | None:
+    """numpy's ``(include folder, libnpyrandom.a)`` for the in-step noise, None if absent."""
+    import numpy
+
+    include = Path(numpy.get_include())
+    lib = Path(numpy.__file__).parent / "random" / "lib" / "libnpyrandom.a"
+    if (include / "numpy" / "random" / "bitgen.h").exists() and lib.exists():
+        return include, lib
+    return None
+
+
+def noise_built() -> bool:
+    """Whether the plugin (as this numpy builds it) draws the controller noise in the step."""
+    return npyrandom() is not None
+
+
 def compiler() -> str | None:
     """The C compiler: ``$POSTURE_MJ_CC``, ``$CC``, else ``cc`` or ``gcc`` on the PATH."""
     for name in (os.environ.get(CC_ENV), os.environ.get("CC"), "cc", "gcc"):
@@ -91,10 +111,15 @@ def cache_root() -> Path:
 
 
 def build_key(cc: str | None = None) -> str:
-    """``<mujoco version>-<hash>`` of the source, the flags and the compiler's path."""
+    """``<mujoco version>-<hash>`` of the source, the flags, the compiler's path and numpy's
+    version and random library (whose ziggurat the plugin links)."""
+    import numpy
+
     h = hashlib.sha256(SOURCE.read_bytes())
     h.update(" ".join(CFLAGS).encode())
     h.update(str(cc or compiler()).encode())
+    npy = npyrandom()
+    h.update(f"numpy {numpy.__version__} {npy}".encode())
     return f"{mujoco.__version__}-{h.hexdigest()[:16]}"
 
 
@@ -114,8 +139,10 @@ def _compile(cc: str, target: Path) -> None:
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=".build-", suffix=".so", dir=target.parent)
     os.close(fd)
-    cmd = [cc, *CFLAGS, "-I", str(include_dir()), str(SOURCE), "-o", tmp,
-           "-L", str(lib.parent), f"-l:{lib.name}", "-lm"]
+    npy = npyrandom()
+    noise = ["-I", str(npy[0])] if npy else ["-DPOSTURE_MJ_NO_NOISE"]
+    cmd = [cc, *CFLAGS, "-I", str(include_dir()), *noise, str(SOURCE), "-o", tmp,
+           *([str(npy[1])] if npy else []), "-L", str(lib.parent), f"-l:{lib.name}", "-lm"]
     try:
         done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         if done.returncode != 0:
@@ -181,4 +208,4 @@ def loaded() -> Path | None:
     return _loaded
 
 
-__all__ = ["ensure", "is_built", "library_path", "loaded"]
+__all__ = ["ensure", "is_built", "library_path", "loaded", "noise_built"]

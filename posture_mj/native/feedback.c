@@ -1,6 +1,7 @@
-/* posture_mj.feedback: state-feedback laws inside MuJoCo's actuation stage.
+/* posture_mj.feedback: state-feedback laws inside MuJoCo's step.
  *
- * An actuator plugin (mjPLUGIN_ACTUATOR).  One instance drives n joint actuators (those whose
+ * An actuator plugin (mjPLUGIN_ACTUATOR; also a position-stage sensor plugin, for the applied
+ * mode below).  One instance drives n joint actuators (those whose
  * actuator_plugin is the instance, in actuator-id order); each actuator's joint comes from its
  * transmission (actuator_trnid), never from names, so `attach`-ed replicas of a model (which
  * copy the instance config verbatim) each drive their own joints.  Per actuator i:
@@ -33,6 +34,30 @@
  * period).  An update is queued once per step number (k_last), so extra forwards at an
  * update step change nothing here either.
  *
+ * Applied mode (config "mode" = "applied"): the same law, computed in MuJoCo's position
+ * sensor stage (the plugin is also a sensor plugin, needstage mjSTAGE_POS: it reads only
+ * qpos, qvel and time), writes the generalised forces
+ *
+ *     qfrc_applied[dof_i] = gear_i * (ctrl[a_i] + u_i)
+ *
+ * instead of actuator_force, so that the model can step with MuJoCo's actuation stage
+ * disabled (about a tenth of a DIP step), exactly as the engine's Python path does for plain
+ * joint motors (posture_mj.rollout.packing.direct_joint_forces: gear * ctrl into
+ * qfrc_applied).  The model's other applied forces are the caller's (the engine writes the
+ * base forces); the driven dofs' entries are overwritten at every forward.  In the default
+ * "actuator" mode the sensor-stage call does nothing; in applied mode the actuator-stage call
+ * (only with actuation enabled) passes ctrl through.
+ *
+ * Noise (config "noise" = m > 0): additive white noise f = B xi drawn inside the step, xi m
+ * standard normal variates per physics step from a per-group SFC64 stream whose 256-bit state
+ * lives in the plugin state (bit for bit, as four 64-bit words), drawn by numpy's own
+ * random_standard_normal (libnpyrandom, linked statically), so the variates are those that
+ * numpy.random.Generator(SFC64).standard_normal gives for the same state.  f is the
+ * accumulation of posture_mj.rollout.linalg.apply_matrix (zero coefficients skipped, an all
+ * zero row gives 0.0), drawn once per step number (k_noise), so extra forwards draw nothing.
+ * The force becomes ctrl + (u + f) (applied: gear * (ctrl + (u + f))); the delay line delays
+ * u, not f.  Built without libnpyrandom (POSTURE_MJ_NO_NOISE), init refuses noise > 0.
+ *
  * Groups: one instance may drive `groups` groups of n actuators (its actuators in id order,
  * n consecutive ones per group), each with its own state; the engine uses one instance per
  * simulation with one group per replica (a plugin instance costs MuJoCo a dispatch per
@@ -51,6 +76,8 @@
  *   n + 1 ...      params (np, as in the config)
  *   then, with slots > 0: delay (s), k_last, count, head, and the ring: slots entries of
  *                  [t, u (n)]
+ *   then, with noise m > 0: k_noise, the SFC64 state (4 words stored as 4 mjtNum slots),
+ *                  B (n x m, row-major), f (n)
  * reset copies the config into every group's state (delay from the config attribute
  * "delay") and zeroes u and the queue.
  */
@@ -69,7 +96,33 @@
 #define MAX_N 32
 
 static const char* const kAttributes[] = {"n", "groups", "law", "hold", "params", "slots",
-                                          "delay"};
+                                          "delay", "mode", "noise"};
+
+#ifndef POSTURE_MJ_NO_NOISE
+#include "numpy/random/bitgen.h"
+/* numpy's ziggurat (numpy/random/lib/libnpyrandom.a) */
+double random_standard_normal(bitgen_t* bitgen_state);
+
+/* numpy's SFC64 (numpy/random/src/sfc64): the 64-bit output and its double */
+static inline uint64_t rotl64(uint64_t value, unsigned int rot) {
+  return (value << rot) | (value >> ((-rot) & 63));
+}
+static uint64_t sfc64_next64(void* st) {
+  uint64_t* s = (uint64_t*)st;
+  const uint64_t tmp = s[0] + s[1] + s[3]++;
+  s[0] = s[1] ^ (s[1] >> 11);
+  s[1] = s[2] + (s[2] << 3);
+  s[2] = rotl64(s[2], 24) + tmp;
+  return tmp;
+}
+static uint32_t sfc64_next32(void* st) { return (uint32_t)(sfc64_next64(st) >> 32); }
+static double sfc64_double(void* st) {
+  return (double)(sfc64_next64(st) >> 11) * (1.0 / 9007199254740992.0);
+}
+#define NOISE_BUILT 1
+#else
+#define NOISE_BUILT 0
+#endif
 
 /* per-MjData data: the instance's actuators and their joints' addresses */
 typedef struct {
@@ -77,9 +130,12 @@ typedef struct {
   int slots;   /* delay-line entries per group (0: no delay) */
   int groups;  /* groups (the engine: one per replica) */
   int law;
+  int applied; /* mode "applied": qfrc_applied in the sensor stage */
+  int noise;   /* normal variates per step (0: no noise block) */
   int* act;    /* n * groups actuator ids */
   int* qadr;   /* their joints' qpos addresses */
   int* dadr;   /* their joints' dof addresses */
+  mjtNum* gear; /* their gears (applied mode) */
 } Instance;
 
 static int config_int(const mjModel* m, int instance, const char* key, int dflt) {
@@ -99,9 +155,22 @@ static int n_params(int law, int n) {
   return law == LAW_LINEAR ? 2 * n * n + n : ONOFF_SCALARS + n * n + n;
 }
 
-/* state per group: u, hold, params, and with a delay line its 4 scalars and ring */
-static int group_size(int law, int n, int slots) {
-  return n + 1 + n_params(law, n) + (slots > 0 ? 4 + slots * (1 + n) : 0);
+static int config_mode(const mjModel* m, int instance) {
+  const char* s = mj_getPluginConfig(m, instance, "mode");
+  if (!s || !*s || strcmp(s, "actuator") == 0) return 0;
+  if (strcmp(s, "applied") == 0) return 1;
+  return -1;
+}
+
+/* the delay line's size: delay, k_last, count, head and the ring */
+static int delay_size(int n, int slots) { return slots > 0 ? 4 + slots * (1 + n) : 0; }
+
+/* the noise block's size: k_noise, the generator's 4 words, B and f */
+static int noise_size(int n, int noise) { return noise > 0 ? 5 + n * noise + n : 0; }
+
+/* state per group: u, hold, params, the delay line, the noise block */
+static int group_size(int law, int n, int slots, int noise) {
+  return n + 1 + n_params(law, n) + delay_size(n, slots) + noise_size(n, noise);
 }
 
 static int nstate(const mjModel* m, int instance) {
@@ -109,8 +178,12 @@ static int nstate(const mjModel* m, int instance) {
   int groups = config_int(m, instance, "groups", 1);
   int law = config_law(m, instance);
   int slots = config_int(m, instance, "slots", 0);
-  if (n <= 0 || n > MAX_N || law < 0 || groups < 1 || slots < 0) return 0;
-  return groups * group_size(law, n, slots);
+  int noise = config_int(m, instance, "noise", 0);
+  if (n <= 0 || n > MAX_N || law < 0 || groups < 1 || slots < 0 || noise < 0 ||
+      noise > MAX_N) {
+    return 0;
+  }
+  return groups * group_size(law, n, slots, noise);
 }
 
 static void reset(const mjModel* m, mjtNum* state, void* data, int instance) {
@@ -120,8 +193,9 @@ static void reset(const mjModel* m, mjtNum* state, void* data, int instance) {
   int law = config_law(m, instance);
   if (n <= 0 || n > MAX_N || law < 0 || groups < 1) return;
   int slots = config_int(m, instance, "slots", 0);
-  if (slots < 0) return;
-  int np = n_params(law, n), size = group_size(law, n, slots);
+  int noise = config_int(m, instance, "noise", 0);
+  if (slots < 0 || noise < 0 || noise > MAX_N) return;
+  int np = n_params(law, n), size = group_size(law, n, slots, noise);
   memset(state, 0, sizeof(mjtNum) * (size_t)(groups * size));
   int hold = config_int(m, instance, "hold", 1);
   state[n] = hold < 1 ? 1 : hold;
@@ -138,6 +212,9 @@ static void reset(const mjModel* m, mjtNum* state, void* data, int instance) {
     state[n + 1 + np] = (ds && *ds) ? strtod(ds, NULL) : 0.0;
     state[n + 1 + np + 1] = -1.0;  /* k_last: no update queued yet */
   }
+  if (noise > 0) {  /* no step drawn yet; zero generator state and B (the engine writes them) */
+    state[n + 1 + np + delay_size(n, slots)] = -1.0;
+  }
   for (int g = 1; g < groups; g++) {  /* every group starts from the config */
     memcpy(state + g * size, state, sizeof(mjtNum) * (size_t)size);
   }
@@ -148,6 +225,7 @@ static void free_instance(Instance* p) {
   free(p->act);
   free(p->qadr);
   free(p->dadr);
+  free(p->gear);
   free(p);
 }
 
@@ -160,7 +238,8 @@ static Instance* new_instance(int n, int groups) {
   p->act = (int*)calloc(total, sizeof(int));
   p->qadr = (int*)calloc(total, sizeof(int));
   p->dadr = (int*)calloc(total, sizeof(int));
-  if (!p->act || !p->qadr || !p->dadr) {
+  p->gear = (mjtNum*)calloc(total, sizeof(mjtNum));
+  if (!p->act || !p->qadr || !p->dadr || !p->gear) {
     free_instance(p);
     return NULL;
   }
@@ -192,10 +271,26 @@ static int init(const mjModel* m, mjData* d, int instance) {
     mju_warning(PLUGIN_NAME ": config 'slots' (delay line) must be 0 or at least 2");
     return -1;
   }
+  int mode = config_mode(m, instance);
+  if (mode < 0) {
+    mju_warning(PLUGIN_NAME ": config 'mode' must be 'actuator' or 'applied'");
+    return -1;
+  }
+  int noise = config_int(m, instance, "noise", 0);
+  if (noise < 0 || noise > MAX_N) {
+    mju_warning(PLUGIN_NAME ": config 'noise' (variates per step) must be in 0..32");
+    return -1;
+  }
+  if (noise > 0 && !NOISE_BUILT) {
+    mju_warning(PLUGIN_NAME ": built without numpy's libnpyrandom: no in-step noise");
+    return -1;
+  }
   Instance* p = new_instance(n, groups);
   if (!p) return -1;
   p->law = law;
   p->slots = slots;
+  p->applied = mode;
+  p->noise = noise;
   int found = 0, total = n * groups;
   for (int a = 0; a < m->nu; a++) {
     if (m->actuator_plugin[a] != instance) continue;
@@ -213,6 +308,7 @@ static int init(const mjModel* m, mjData* d, int instance) {
     p->act[found] = a;
     p->qadr[found] = m->jnt_qposadr[j];
     p->dadr[found] = m->jnt_dofadr[j];
+    p->gear[found] = m->actuator_gear[6 * a];
     found++;
   }
   if (found != total) {
@@ -238,9 +334,12 @@ static void copy(mjData* dest, const mjModel* m, const mjData* src, int instance
     size_t total = sizeof(int) * (size_t)s->n * (size_t)s->groups;
     p->law = s->law;
     p->slots = s->slots;
+    p->applied = s->applied;
+    p->noise = s->noise;
     memcpy(p->act, s->act, total);
     memcpy(p->qadr, s->qadr, total);
     memcpy(p->dadr, s->dadr, total);
+    memcpy(p->gear, s->gear, sizeof(mjtNum) * (size_t)s->n * (size_t)s->groups);
   }
   dest->plugin_data[instance] = (uintptr_t)p;
 }
@@ -351,12 +450,60 @@ static void delayed_update(const Instance* p, int g, const mjModel* m, const mjD
   dl[3] = head;
 }
 
+#if NOISE_BUILT
+/* this step's noise f = B xi into the block nz = [k_noise, generator (4), B (n x m), f (n)],
+ * once per step number */
+static void draw_noise(int n, int m_xi, mjtNum* nz, long step) {
+  if (nz[0] == (mjtNum)step) return;  /* this step's noise is drawn already */
+  uint64_t st[4];
+  memcpy(st, nz + 1, sizeof(st));
+  bitgen_t bitgen = {st, sfc64_next64, sfc64_next32, sfc64_double, sfc64_next64};
+  mjtNum xi[MAX_N];
+  for (int k = 0; k < m_xi; k++) xi[k] = random_standard_normal(&bitgen);
+  memcpy(nz + 1, st, sizeof(st));
+  const mjtNum* b = nz + 5;
+  mjtNum* f = nz + 5 + n * m_xi;
+  for (int i = 0; i < n; i++) {  /* apply_matrix: in order, zero coefficients skipped */
+    mjtNum y = 0.0;
+    int first = 1;
+    for (int k = 0; k < m_xi; k++) {
+      mjtNum c = b[i * m_xi + k];
+      if (c == 0.0) continue;
+      if (first) {
+        y = xi[k] * c;
+        first = 0;
+      } else {
+        y = y + xi[k] * c;
+      }
+    }
+    f[i] = y;
+  }
+  nz[0] = (mjtNum)step;
+}
+#endif
+
 static void compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
-  if (!(capability_bit & mjPLUGIN_ACTUATOR)) return;
   const Instance* p = (const Instance*)d->plugin_data[instance];
   if (!p) return;
-  int n = p->n, np = n_params(p->law, n), size = group_size(p->law, n, p->slots);
+  int sensor = capability_bit & mjPLUGIN_SENSOR;
+  if (!(capability_bit & (mjPLUGIN_ACTUATOR | mjPLUGIN_SENSOR)) ||
+      (sensor && !p->applied)) {
+    return;
+  }
+  int n = p->n, np = n_params(p->law, n);
+  int size = group_size(p->law, n, p->slots, p->noise);
+  if (p->applied && !sensor) {  /* actuation enabled in applied mode: ctrl passes through */
+    for (int g = 0; g < p->groups; g++) {
+      for (int i = 0; i < n; i++) {
+        int a = p->act[g * n + i];
+        d->actuator_force[a] = d->ctrl[m->actuator_ctrladr[a]];
+      }
+    }
+    return;
+  }
   long step = lround(d->time / m->opt.timestep);
+  int noise_at = n + 1 + np + delay_size(n, p->slots);
+  (void)noise_at;
   for (int g = 0; g < p->groups; g++) {
     mjtNum* state = d->plugin_state + m->plugin_stateadr[instance] + g * size;
     long hold = (long)state[n];
@@ -367,19 +514,42 @@ static void compute(const mjModel* m, mjData* d, int instance, int capability_bi
         evaluate(p, g, d, state + n + 1, state);
       }
     }
+    const mjtNum* f = NULL;
+#if NOISE_BUILT
+    if (p->noise > 0) {
+      draw_noise(n, p->noise, state + noise_at, step);
+      f = state + noise_at + 5 + n * p->noise;
+    }
+#endif
     const int* act = p->act + g * n;
     for (int i = 0; i < n; i++) {
       int a = act[i];
-      d->actuator_force[a] = d->ctrl[m->actuator_ctrladr[a]] + state[i];
+      mjtNum u = f ? state[i] + f[i] : state[i];
+      mjtNum force = d->ctrl[m->actuator_ctrladr[a]] + u;
+      if (p->applied) {
+        d->qfrc_applied[p->dadr[g * n + i]] = p->gear[g * n + i] * force;
+      } else {
+        d->actuator_force[a] = force;
+      }
     }
   }
+}
+
+/* a sensor on the instance has no outputs (the plugin is a sensor only to run in that stage) */
+static int nsensordata(const mjModel* m, int instance, int sensor_id) {
+  (void)m;
+  (void)instance;
+  (void)sensor_id;
+  return 0;
 }
 
 mjPLUGIN_LIB_INIT(posture_mj_feedback) {
   mjpPlugin plugin;
   mjp_defaultPlugin(&plugin);
   plugin.name = PLUGIN_NAME;
-  plugin.capabilityflags |= mjPLUGIN_ACTUATOR;
+  plugin.capabilityflags |= mjPLUGIN_ACTUATOR | mjPLUGIN_SENSOR;
+  plugin.needstage = mjSTAGE_POS; /* applied mode: before the velocity stage, no extras */
+  plugin.nsensordata = nsensordata;
   plugin.nattribute = (int)(sizeof(kAttributes) / sizeof(kAttributes[0]));
   plugin.attributes = kAttributes;
   plugin.nstate = nstate;

@@ -126,7 +126,7 @@ def simulate(
         themselves (the indirect approach, whose candidate gains may diverge).
     native
         Run the controller's law inside MuJoCo's step as the ``posture_mj.feedback``
-        actuator plugin (:mod:`posture_mj.native`, docs/native.md): None (default) when the
+        plugin (:mod:`posture_mj.native`, docs/native.md): None (default) when the
         controller has a native path and the plugin is available (built on first use), True
         to require it (a :class:`~posture_mj.errors.PostureError` says why not), False for
         the Python path.  ``metadata["native"]`` says which ran, ``metadata["native_reason"]``

@@ -39,7 +39,7 @@ class ControlInputs:
 
     def __init__(self, model: PostureModel, controller: Controller, dt: float,
                  perturbation: Perturbation | None, seed: int, path_ids: np.ndarray,
-                 block: int, nsim: int, replicas: int) -> None:
+                 block: int, nsim: int, replicas: int, noise_in_step: bool = False) -> None:
         self.model, self.dt, self.perturbation = model, dt, perturbation
         self.path_ids = path_ids
         n, n_rows, nu = len(path_ids), nsim * replicas, model.mjmodel.nu
@@ -47,11 +47,14 @@ class ControlInputs:
         base = model.base
         self.base_cols = columns(base.actuator_ids)
         self.joint_cols = columns(model.joint_actuators)
-        self.noise_b = _noise_matrix(controller, dt, len(model.joint_actuators))
+        self.noise_b = noise_matrix(controller, dt, len(model.joint_actuators))
+        #: The native plugin draws the controller noise itself (``noise_b`` goes into its
+        #: state; :class:`.nativepath.NativeDrive`): nothing to draw here.
+        self.noise_in_step = noise_in_step and self.noise_b is not None
         written = set()  # the columns of ``add`` every block overwrites (others are zeroed)
         if perturbation is not None:
             written |= {int(a) for a in base.actuator_ids}
-        if self.noise_b is not None:
+        if self.noise_b is not None and not self.noise_in_step:
             written |= {int(a) for a in model.joint_actuators}
         self.writes_all = written == set(range(nu)) and n_rows == n
         self.platform_streams = streams.PathStreams(seed, path_ids, streams.PLATFORM)
@@ -77,7 +80,7 @@ class ControlInputs:
             if not np.isfinite(self.acc[:nb]).all():
                 self._blame_perturbation(t_block)
             add[:nb, :n, self.base_cols] = base.controls(self.acc[:nb])
-        if self.noise_b is not None:
+        if self.noise_b is not None and not self.noise_in_step:
             xi = self.ctrl_streams.standard_normal(nb, self.noise_b.shape[1])
             if isinstance(self.joint_cols, slice):  # straight into the (zeroed) joint columns
                 apply_matrix(xi, self.noise_b, out=add[:nb, :n, self.joint_cols])
@@ -110,7 +113,7 @@ class ControlInputs:
         self.add[:, dead] = 0.0
 
 
-def _noise_matrix(controller: Controller, dt: float, n_joint: int) -> np.ndarray | None:
+def noise_matrix(controller: Controller, dt: float, n_joint: int) -> np.ndarray | None:
     """The controller's noise matrix ``B`` (``(n_joint, k)``), None when it has none."""
     noise_b = controller.noise_matrix(dt)
     if noise_b is None:

@@ -32,9 +32,9 @@ import numpy as np
 from ..controllers import Controller, SimState
 from ..progress import Progress
 from ..trajectory import UNSTABLE_CONTROL
-from .inputs import ActuatorDrive, ControlInputs, JointForceDrive
+from .inputs import ActuatorDrive, ControlInputs, JointForceDrive, noise_matrix
 from .mjwarnings import CapturedWarnings, quote
-from .nativepath import NativeDrive, native_law
+from .nativepath import NativeDrive, in_layout, native_law
 from .packing import choose_replicas, rollout_model
 from .records import Recorder
 from .request import RolloutRequest
@@ -83,6 +83,9 @@ class Lane:
         controller.reset(n)
         #: The native plugin's law (None: the controller runs in Python) and why.
         self.law, self.native_reason = native_law(request, controller)
+        if self.law is not None:  # applied or actuator mode, noise in the step or not
+            self.law = in_layout(self.law, model, noise_matrix(
+                controller, request.dt, len(model.joint_actuators)))
         mjm, direct = rollout_model(model, replicas, request.dt,
                                     direct_forces=options.direct_forces is not False,
                                     plugin=self.law)
@@ -103,7 +106,8 @@ class Lane:
         self.states = StateRows(sims, nsim, replicas, model.home_state())
         self.states.write(request.qpos0[rows], request.qvel0[rows])
         self.inputs = ControlInputs(model, controller, request.dt, request.perturbation,
-                                    request.seed, path_ids, self.block, nsim, replicas)
+                                    request.seed, path_ids, self.block, nsim, replicas,
+                                    noise_in_step=self.law is not None and self.law.noise > 0)
         if self.law is not None:  # parameters into the plugin state before the first forward
             self.drive: ActuatorDrive | JointForceDrive | NativeDrive = NativeDrive(
                 sims, self.inputs, seg, self.law, self.law.rows(path_ids, rows),
@@ -180,12 +184,15 @@ class Lane:
         non-finite or huge one stops its path here, as on the Python path (between samples
         such a path diverges alone and ends at the next sample)."""
         self.sims.forward()
-        held = self.inputs.held
-        held[:, self.drive.cols] = self.drive.feedback()  # type: ignore[union-attr]
+        held, drive = self.inputs.held, self.drive
+        held[:, drive.cols] = drive.feedback()  # type: ignore[union-attr]
         if self.status.any_dead:
             held[self.status.dead] = 0.0
         if not self.inputs.bounded():
             self.check_controls(step)
+        noise = drive.noise()  # type: ignore[union-attr]
+        if noise is not None:  # in-step noise: the recorded control is u + f, as u + add
+            held[:, drive.cols] += noise  # type: ignore[union-attr]
 
     def control(self, step: int, j: int) -> None:
         """The controller's output for the lane's states, held until the next update; a

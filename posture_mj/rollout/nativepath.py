@@ -1,13 +1,25 @@
 """A lane's native path: the controller's law inside MuJoCo's step (:mod:`posture_mj.native`).
 
 :func:`native_law` decides, once per lane, whether the lane runs its controller as the
-``posture_mj.feedback`` actuator plugin, and why not when it does not (the reason goes into
+``posture_mj.feedback`` plugin, and why not when it does not (the reason goes into
 ``Trajectory.metadata["native_reason"]``).  On the native path the lane's rollout model
 carries one plugin instance with a group of actuators per replica, :class:`NativeDrive`
 writes each path's parameters and the hold (``ctrl_every``) into its group's plugin state
-and feeds only the additive
-inputs (base accelerations and controller noise) as ``ctrl``, and the lane steps whole sample
-intervals as ``Batch.rollout`` segments: Python runs per sample, not per step.
+and feeds only the additive inputs, and the lane steps whole sample intervals as
+``Batch.rollout`` segments: Python runs per sample, not per step.
+
+:func:`in_layout` chooses how the model carries the law, mirroring the Python path:
+
+- **applied** mode when every actuator is a plain joint motor (the Python path then writes
+  ``gear * ctrl`` into ``qfrc_applied`` with MuJoCo's actuation stage off,
+  :func:`.packing.direct_joint_forces`): the plugin writes its joints' ``qfrc_applied`` in
+  the position-sensor stage and the drive the base forces (``gear * add``); else
+  **actuator** mode (``ctrl`` = the additive inputs, ``actuator_force = ctrl + u``);
+- the controller noise ``B xi`` **in the step** when the law drives exactly the model's joint
+  actuators (in their order) and the plugin was built with numpy's ziggurat: each path's
+  controller stream (its SFC64 state words) goes into its group's state, and the plugin
+  draws the same variates the Python path draws.  Otherwise (and then in actuator mode) the
+  engine draws it into ``ctrl``.
 
 At a sample the lane calls ``mj_forward`` (which recomputes the feedback where a control
 update falls, exactly as the coming step will) and reads the held feedback ``u`` from the
@@ -24,8 +36,10 @@ import numpy as np
 
 from ..controllers import Delayed
 from ..errors import PostureError
-from ..native import LAWS, NativeLaw, state_size
+from ..native import LAWS, NativeLaw, delay_offset, noise_offset, state_size
+from . import streams
 from .inputs import ControlInputs
+from .packing import direct_joint_forces
 
 #: ``simulate(native=...)`` values.
 NATIVE_CHOICES = (None, True, False)
@@ -92,20 +106,43 @@ def native_law(request: Any, controller: Any) -> tuple[NativeLaw | None, str]:
     return law, reason
 
 
-class NativeDrive:
-    """Additive inputs as ``ctrl`` (the plugin adds its feedback) and the plugin's state:
-    ``(n_rows, state)`` rows of ``[u, hold, params]``, one group per replica."""
+def in_layout(law: NativeLaw, model: Any, noise_b: np.ndarray | None) -> NativeLaw:
+    """``law`` with the lane's mode and in-step noise (module docstring); ``noise_b``: the
+    controller's noise matrix (joint actuators x variates), None without noise."""
+    from ..native.build import noise_built
 
-    control_spec = int(mujoco.mjtState.mjSTATE_CTRL)
+    in_step = noise_b is not None and noise_built() and \
+        list(law.actuators) == [int(a) for a in model.joint_actuators]
+    plain = direct_joint_forces(model.mjmodel) is not None
+    mode = "applied" if plain and (noise_b is None or in_step) else "actuator"
+    return law.in_layout(mode, noise_b.shape[1] if in_step else 0)
+
+
+class NativeDrive:
+    """The additive inputs the plugin does not draw itself (``ctrl`` in actuator mode, the
+    base forces ``gear * add`` in ``qfrc_applied`` in applied mode) and the plugin's state:
+    ``(n_rows, state)`` rows of ``[u, hold, params, delay line, noise block]``, one group per
+    replica."""
 
     def __init__(self, sims: Any, inputs: ControlInputs, seg: int, law: NativeLaw,
                  params: np.ndarray, hold: int) -> None:
         self.inputs, self.law = inputs, law
         nsim, replicas, nu = inputs.held3.shape
-        self.rows3 = sims.bind("ctrl").reshape(nsim, replicas, nu)
-        self.seg_rows = np.zeros((nsim, seg, replicas, nu))
-        self.seg_control = self.seg_rows.reshape(nsim, seg, replicas * nu)
-        size = state_size(law.law, law.n, law.slots)
+        self.applied = law.mode == "applied"
+        if self.applied:  # the base forces into qfrc_applied (the plugin writes its dofs)
+            direct = direct_joint_forces(inputs.model.mjmodel)
+            if direct is None:
+                raise PostureError("internal: applied native mode without plain joint motors")
+            self.dofs, self.gear = direct
+            field, self.control_spec = "qfrc_applied", int(mujoco.mjtState.mjSTATE_QFRC_APPLIED)
+        else:
+            field, self.control_spec = "ctrl", int(mujoco.mjtState.mjSTATE_CTRL)
+        live = sims.bind(field)
+        width = live.shape[1] // replicas
+        self.rows3 = live.reshape(nsim, replicas, width)
+        self.seg_rows = np.zeros((nsim, seg, replicas, width))
+        self.seg_control = self.seg_rows.reshape(nsim, seg, replicas * width)
+        size = state_size(law.law, law.n, law.slots, law.noise)
         state = sims.bind("plugin_state")
         if state.shape[1] != replicas * size:
             raise PostureError("internal: the native plugin state is not one group per "
@@ -114,13 +151,25 @@ class NativeDrive:
         self.state3 = state.reshape(nsim, replicas, size)
         if not np.shares_memory(self.state3, state):
             raise PostureError("internal: the plugin state is not a view")
-        rows = np.zeros((nsim * replicas, size))  # padding replicas: no feedback
+        rows = np.zeros((nsim * replicas, size))  # padding replicas: no feedback, no noise
         k, np_ = law.n, law.n_params
         rows[:, k] = hold
         rows[:len(params), k + 1:k + 1 + np_] = params
         if law.slots:  # the delay line: its delay, an empty queue
-            rows[:, k + 1 + np_] = law.delay
-            rows[:, k + 2 + np_] = -1.0
+            at = delay_offset(law.law, k)
+            rows[:, at] = law.delay
+            rows[:, at + 1] = -1.0
+        #: Where this step's in-step noise ``f`` lies in a group's state (None: no noise).
+        self.f_at: int | None = None
+        if law.noise:  # no step drawn, each path's controller stream, B, f = 0
+            at = noise_offset(law.law, k, law.slots)
+            rows[:, at] = -1.0
+            words = streams.generator_words(inputs.ctrl_streams.seed, inputs.path_ids,
+                                            streams.CONTROLLER)
+            rows[:len(words), at + 1:at + 5] = words.view(np.float64)
+            b = np.asarray(inputs.noise_b, dtype=float)
+            rows[:len(words), at + 5:at + 5 + b.size] = b.ravel()
+            self.f_at = at + 5 + b.size
         self.state3[...] = rows.reshape(self.state3.shape)
         self.cols = np.asarray(law.actuators)
 
@@ -128,7 +177,8 @@ class NativeDrive:
         """After a block is drawn (nothing to prepare)."""
 
     def park(self, dead: np.ndarray) -> None:
-        """Ended rows: no feedback (parameters, held output and any delay line zero)."""
+        """Ended rows: no feedback and no noise (parameters, held output, any delay line and
+        noise block zero)."""
         k = self.law.n
         mask = np.asarray(dead).reshape(self.state3.shape[:2])
         self.state3[mask, :k] = 0.0
@@ -138,11 +188,25 @@ class NativeDrive:
         """``(n_rows, n)`` held feedback (valid after a forward at the current step)."""
         return self.state3[..., :self.law.n].reshape(-1, self.law.n)
 
+    def noise(self) -> np.ndarray | None:
+        """``(n_rows, n)`` this step's in-step noise ``f = B xi`` (valid after a forward at
+        the current step), None when the engine draws the noise."""
+        if self.f_at is None:
+            return None
+        return self.state3[..., self.f_at:self.f_at + self.law.n].reshape(-1, self.law.n)
+
     def step(self, j: int) -> None:
-        np.copyto(self.rows3, self.inputs.add4[j])
+        if self.applied:
+            np.multiply(self.inputs.add4[j], self.gear, out=self.rows3[..., self.dofs])
+        else:
+            np.copyto(self.rows3, self.inputs.add4[j])
 
     def segment(self, j: int, seg: int) -> None:
-        np.copyto(self.seg_rows, self.inputs.add4[j:j + seg].transpose(1, 0, 2, 3))
+        block = self.inputs.add4[j:j + seg].transpose(1, 0, 2, 3)
+        if self.applied:  # joint dofs: zero here, written by the plugin
+            np.multiply(block, self.gear, out=self.seg_rows[..., self.dofs])
+        else:
+            np.copyto(self.seg_rows, block)
 
 
-__all__ = ["NATIVE_CHOICES", "NativeDrive", "native_law"]
+__all__ = ["NATIVE_CHOICES", "NativeDrive", "in_layout", "native_law"]

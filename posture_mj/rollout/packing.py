@@ -110,7 +110,8 @@ def replicated_model(model: Any, replicas: int, plugin: Any = None) -> mujoco.Mj
         raise PostureError(f"model {model.name!r} has equality constraints and cannot be "
                            "replicated; use replicas=1")
     key = (model.name, tuple(sorted((k, str(v)) for k, v in model.params.items())), replicas,
-           None if plugin is None else (plugin.law, plugin.actuators, plugin.slots))
+           None if plugin is None else (plugin.law, plugin.actuators, plugin.slots, plugin.mode,
+                                        plugin.noise))
     with _CACHE_LOCK:  # one build per key, also when threads ask together
         if key in _CACHE:
             _CACHE[key] = _CACHE.pop(key)  # most recently used last
@@ -181,14 +182,19 @@ def rollout_model(model: Any, replicas: int, dt: float | None = None,
     (unless ``direct_forces`` is False) the actuation stage off; returns it and
     :func:`direct_joint_forces` of the model (None when the actuators are used).  ``plugin``
     (a :class:`posture_mj.native.NativeLaw`): with the native feedback plugin on its
-    actuators (the actuation stage is then used)."""
+    actuators; the actuation stage is then used in its ``"actuator"`` mode and off in its
+    ``"applied"`` mode (the plugin writes ``qfrc_applied`` itself, the engine the others)."""
     m = copy.copy(replicated_model(model, replicas, plugin))
     if dt is not None:
         m.opt.timestep = dt
     m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
     skip_absent_stages(m)
     direct = direct_joint_forces(model.mjmodel) if direct_forces and plugin is None else None
-    if direct is not None:  # the engine writes gear * ctrl into qfrc_applied itself
+    applied = plugin is not None and plugin.mode == "applied"
+    if applied and direct_joint_forces(model.mjmodel) is None:
+        raise PostureError(f"the applied native mode needs plain joint motors; {model.name!r} "
+                           "has other actuators")
+    if direct is not None or applied:  # the engine writes gear * ctrl into qfrc_applied
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
     return m, direct
 

@@ -52,6 +52,13 @@ def path_generator(seed: int, path: int, stream: int) -> np.random.Generator:
     return np.random.Generator(np.random.SFC64(np.random.SeedSequence([seed, path, stream])))
 
 
+def generator_words(seed: int, paths: Sequence[int], stream: int) -> np.ndarray:
+    """``(n_paths, 4)`` uint64: the SFC64 state words each path's stream starts from (what the
+    native plugin draws its in-step noise with; :func:`path_generator`)."""
+    return np.array([path_generator(seed, int(p), stream).bit_generator.state["state"]["state"]
+                     for p in paths], dtype=np.uint64).reshape(len(paths), 4)
+
+
 class PathStreams:
     """One generator per path for one stream; draws are consumed step by step.
 
