@@ -368,7 +368,7 @@ def test_in_step_noise_is_numpys_variates_once_per_step():
     model, ctrl, law, m = _noise_model("actuator")
     b = ctrl.noise_matrix(model.default_dt)
     assert b.shape == (2, 2) and b[1, 0] == 0.0  # a skipped zero coefficient
-    words = streams.generator_words(5, [7], streams.CONTROLLER)[0]
+    words = streams.PathStreams(5, [7], streams.CONTROLLER).words()[0]
     xi = streams.path_generator(5, 7, streams.CONTROLLER).standard_normal((300, 2))
     ref = apply_matrix(xi, b)
     d = mujoco.MjData(m)
@@ -398,7 +398,7 @@ def test_applied_mode_equals_actuator_mode():
         m.opt.timestep = req.dt
         d = _state(m, req)
         _seed_noise(d, law, ctrl.noise_matrix(req.dt),
-                    streams.generator_words(3, [0], streams.CONTROLLER)[0])
+                    streams.PathStreams(3, [0], streams.CONTROLLER).words()[0])
         s0 = np.empty(mujoco.mj_stateSize(m, FULL))
         mujoco.mj_getState(m, d, s0, FULL)
         base = np.zeros_like(add[:, 0])  # the base acceleration only (noise: in the step)

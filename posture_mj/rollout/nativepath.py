@@ -37,7 +37,6 @@ import numpy as np
 from ..controllers import Delayed
 from ..errors import PostureError
 from ..native import LAWS, NativeLaw, delay_offset, noise_offset, state_size
-from . import streams
 from .inputs import ControlInputs
 from .packing import direct_joint_forces
 
@@ -135,6 +134,14 @@ class NativeDrive:
                 raise PostureError("internal: applied native mode without plain joint motors")
             self.dofs, self.gear = direct
             field, self.control_spec = "qfrc_applied", int(mujoco.mjtState.mjSTATE_QFRC_APPLIED)
+            # only the base actuators' forces (the others: zero, the plugin writes them)
+            cols = inputs.base_cols
+            if isinstance(cols, slice) and cols.stop is not None:
+                start = self.dofs.start
+                self.dofs = slice(start + (cols.start or 0), start + cols.stop)
+                self.gear, self.add_cols = self.gear[cols], cols
+            else:
+                self.add_cols = slice(None)
         else:
             field, self.control_spec = "ctrl", int(mujoco.mjtState.mjSTATE_CTRL)
         live = sims.bind(field)
@@ -164,8 +171,7 @@ class NativeDrive:
         if law.noise:  # no step drawn, each path's controller stream, B, f = 0
             at = noise_offset(law.law, k, law.slots)
             rows[:, at] = -1.0
-            words = streams.generator_words(inputs.ctrl_streams.seed, inputs.path_ids,
-                                            streams.CONTROLLER)
+            words = inputs.ctrl_streams.words()  # the streams the Python path would draw
             rows[:len(words), at + 1:at + 5] = words.view(np.float64)
             b = np.asarray(inputs.noise_b, dtype=float)
             rows[:len(words), at + 5:at + 5 + b.size] = b.ravel()
@@ -197,14 +203,15 @@ class NativeDrive:
 
     def step(self, j: int) -> None:
         if self.applied:
-            np.multiply(self.inputs.add4[j], self.gear, out=self.rows3[..., self.dofs])
+            np.multiply(self.inputs.add4[j][..., self.add_cols], self.gear,
+                        out=self.rows3[..., self.dofs])
         else:
             np.copyto(self.rows3, self.inputs.add4[j])
 
     def segment(self, j: int, seg: int) -> None:
         block = self.inputs.add4[j:j + seg].transpose(1, 0, 2, 3)
         if self.applied:  # joint dofs: zero here, written by the plugin
-            np.multiply(block, self.gear, out=self.seg_rows[..., self.dofs])
+            np.multiply(block[..., self.add_cols], self.gear, out=self.seg_rows[..., self.dofs])
         else:
             np.copyto(self.seg_rows, block)
 

@@ -52,11 +52,11 @@ def path_generator(seed: int, path: int, stream: int) -> np.random.Generator:
     return np.random.Generator(np.random.SFC64(np.random.SeedSequence([seed, path, stream])))
 
 
-def generator_words(seed: int, paths: Sequence[int], stream: int) -> np.ndarray:
-    """``(n_paths, 4)`` uint64: the SFC64 state words each path's stream starts from (what the
-    native plugin draws its in-step noise with; :func:`path_generator`)."""
-    return np.array([path_generator(seed, int(p), stream).bit_generator.state["state"]["state"]
-                     for p in paths], dtype=np.uint64).reshape(len(paths), 4)
+def generator_words(gens: Sequence[np.random.Generator]) -> np.ndarray:
+    """``(n, 4)`` uint64: the SFC64 state words of ``gens`` (what the native plugin draws its
+    in-step noise from, continuing each generator's stream)."""
+    return np.array([g.bit_generator.state["state"]["state"] for g in gens],
+                    dtype=np.uint64).reshape(len(gens), 4)
 
 
 class PathStreams:
@@ -75,6 +75,10 @@ class PathStreams:
     @property
     def n_paths(self) -> int:
         return len(self._gens)
+
+    def words(self) -> np.ndarray:
+        """``(n_paths, 4)`` uint64: each path's generator state (:func:`generator_words`)."""
+        return generator_words(self._gens)
 
     def standard_normal(self, n_steps: int, k: int) -> np.ndarray:
         """``(n_steps, n_paths, k)`` standard normal numbers, each path from its own stream.
