@@ -8,6 +8,7 @@ is bit-reproducible across batch sizes, threads, replicas and lanes, and falls b
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pytest
 from reference_cases import FIELDS, cases
@@ -222,6 +223,10 @@ def test_layout_mirrors_the_python_path():
     geared = dip.mjmodel.__copy__()
     geared.actuator_gainprm[0, 0] = 2.0  # not a plain motor: MuJoCo's actuators
     other = SimpleNamespace(mjmodel=geared, joint_actuators=dip.joint_actuators)
+    assert (in_layout(law, other, b).mode, in_layout(law, other, b).noise) == ("actuator", 2)
+    quiet = dip.mjmodel.__copy__()
+    quiet.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)  # no sensor stage
+    other = SimpleNamespace(mjmodel=quiet, joint_actuators=dip.joint_actuators)
     assert (in_layout(law, other, b).mode, in_layout(law, other, b).noise) == ("actuator", 2)
 
 

@@ -10,7 +10,8 @@ and feeds only the additive inputs, and the lane steps whole sample intervals as
 
 :func:`in_layout` chooses how the model carries the law, mirroring the Python path:
 
-- **applied** mode when every actuator is a plain joint motor (the Python path then writes
+- **applied** mode when every actuator is a plain joint motor and the model's sensor stage is
+  on (the plugin runs there; the Python path then writes
   ``gear * ctrl`` into ``qfrc_applied`` with MuJoCo's actuation stage off,
   :func:`.packing.direct_joint_forces`): the plugin writes its joints' ``qfrc_applied`` in
   the position-sensor stage and the drive the base forces (``gear * add``); else
@@ -112,7 +113,9 @@ def in_layout(law: NativeLaw, model: Any, noise_b: np.ndarray | None) -> NativeL
 
     in_step = noise_b is not None and noise_built() and \
         list(law.actuators) == [int(a) for a in model.joint_actuators]
-    plain = direct_joint_forces(model.mjmodel) is not None
+    m = model.mjmodel
+    sensors = not m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_SENSOR)  # the stage
+    plain = direct_joint_forces(m) is not None and sensors  # applied mode runs in
     mode = "applied" if plain and (noise_b is None or in_step) else "actuator"
     return law.in_layout(mode, noise_b.shape[1] if in_step else 0)
 
