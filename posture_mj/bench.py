@@ -27,7 +27,10 @@ Cases (DIP on a platform, ``state_feedback`` with K of (C-1), sigma_w = 0.4, sig
     (against (b) and (d)); ``raw_native`` is its physics floor: the native layout (the
     plugin's model, its lanes and replicas) stepped by ``Batch.rollout`` in the engine's
     segments with zero inputs, no draws and no records.  When the plugin cannot be built
-    these cases are skipped.
+    these cases are skipped.  Each N-path native case runs right after its Python-path peer
+    in every round, and the ``paired`` ratios are the median of the rounds' ratios of those
+    back-to-back runs (on a machine whose speed drifts within a round, the ratio of medians
+    mixes phases).
 
 Then one batch of the indirect approach (the base row and 8 finite-difference rows of
 ``state_feedback_rows``, noise off, 100 s of base data; 2 s with ``quick``) on the Python and
@@ -412,6 +415,15 @@ def _native_ratios(cases: dict[str, Any], n_paths: int, c: dict[str, float]) -> 
     if many and c.get("raw_native"):
         out["native / raw_native (its physics floor)"] = many / c["raw_native"]
         out["raw_native / engine (Python path)"] = c["raw_native"] / c["engine"]
+    for rate, key in (("physics rate", "native / engine, paired"),
+                      ("1 kHz", "native 1 kHz / engine 1 kHz, paired")):
+        nat = cases.get(f"(f) native (N={n_paths}, control at {rate})", {})
+        py = cases.get(f"(b) engine (N={n_paths}, control at {rate})", {})
+        if nat.get("us_per_path_step_runs") and py.get("us_per_path_step_runs"):
+            # the median of the rounds' ratios of two runs made back to back: a machine whose
+            # speed drifts over minutes moves both alike
+            out[key] = statistics.median(a / b for a, b in zip(
+                nat["us_per_path_step_runs"], py["us_per_path_step_runs"], strict=True))
     return out
 
 
@@ -449,19 +461,21 @@ def run_benchmarks(quick: bool = False, json_path: str | None = None,
          _raw_batch(model, n_paths, steps, threads), steps * n_paths),
         (f"    raw_packed (N={n_paths} as the engine packs them, open loop)",
          _raw_packed(model, n_paths, steps, threads), steps * n_paths),
+        # each native case right after its Python-path peer: the paired ratios compare runs
+        # made back to back (_native_ratios)
         (f"(b) engine (N={n_paths}, control at physics rate)",
          _engine(model, n_paths, steps, threads, None), steps * n_paths),
+        (f"(f) native (N={n_paths}, control at physics rate)",
+         _engine(model, n_paths, steps, threads, None, native=True), steps * n_paths),
         (f"(b) engine (N={n_paths}, control at 1 kHz)",
          _engine(model, n_paths, steps, threads, 1000.0), steps * n_paths),
+        (f"(f) native (N={n_paths}, control at 1 kHz)",
+         _engine(model, n_paths, steps, threads, 1000.0, native=True), steps * n_paths),
         ("(b) engine (1 path, Python path)", _engine(model, 1, raw_steps // 4, 1, None),
          raw_steps // 4),
         ("(f) native (1 path)", _engine(model, 1, raw_steps, 1, None, native=True), raw_steps),
-        (f"(f) native (N={n_paths}, control at physics rate)",
-         _engine(model, n_paths, steps, threads, None, native=True), steps * n_paths),
         (f"    raw_native (N={n_paths}, the native layout open loop)",
          _raw_native(model, n_paths, steps, threads, _sample_every(model)), steps * n_paths),
-        (f"(f) native (N={n_paths}, control at 1 kHz)",
-         _engine(model, n_paths, steps, threads, 1000.0, native=True), steps * n_paths),
         ("(c) naive_python (per-path mj_step loop)", _naive_python(model, naive_steps),
          naive_steps),
         (f"(d) numpy_em solve (N={n_paths}, the paper's way)",
