@@ -425,7 +425,64 @@ def test_a_numpy_without_its_random_library_builds_a_plugin_without_noise(tmp_pa
     if cc is None:
         pytest.skip("no C compiler")
     monkeypatch.setattr(build, "npyrandom", lambda: None)
-    assert not build.noise_built()
+    assert build.build_key(cc) == build.build_key(cc, noise=False)
     target = tmp_path / "plain.so"
     build._compile(cc, target)
     assert target.stat().st_size > 0
+
+
+def test_applied_mode_counts_ctrl_once_with_actuation_on_and_warns_without_sensors():
+    """Applied mode in a hand-written model: with MuJoCo's actuation left on the plugin's
+    actuators get zero force (``ctrl`` acts once, through ``qfrc_applied``), so the motion is
+    that of actuation off; with the sensor stage disabled ``init`` says there is no
+    feedback."""
+    runs = []
+    for actuation in (True, False):
+        model, ctrl, law, m = _noise_model("applied", noise=0)
+        if actuation:
+            m.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+        d = mujoco.MjData(m)
+        d.qpos[model.coordinates.qpos_ids[0]] = 0.02
+        cols = np.asarray(law.actuators)
+        for _ in range(200):
+            d.ctrl[cols] = 0.5
+            mujoco.mj_step(m, d)
+        assert not d.actuator_force[cols].any()
+        runs.append(d.qpos.copy())
+    assert np.abs(runs[0]).max() > 1e-3 and np.array_equal(runs[0], runs[1])
+    model, ctrl, law, m = _noise_model("applied", noise=0)
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+    said, before = [], mujoco.get_mju_user_warning()  # None, or dm_control's handler
+    mujoco.set_mju_user_warning(said.append)
+    try:
+        mujoco.MjData(m)
+    finally:
+        mujoco.set_mju_user_warning(before)
+    assert any("applied mode computes in the sensor stage" in w for w in said), said
+
+
+def test_a_failed_noise_build_falls_back_to_a_plugin_without_noise(tmp_path):
+    """If the link with numpy's ziggurat fails, the plugin is built without the in-step noise
+    (one notice), the engine draws the noise itself with the same bits, and the next process
+    reuses that build without trying again."""
+    env = {**os.environ, "POSTURE_MJ_NATIVE_CACHE": str(tmp_path / "cache")}
+    code = """
+        from pathlib import Path
+        import numpy as np
+        import posture_mj as pm
+        from posture_mj.native import build
+        from posture_mj.perturbations import WhiteNoise
+        real = build.npyrandom()
+        build.npyrandom = lambda: (real[0], Path("/nonexistent/libnpyrandom.a"))
+        print(build.ensure()[0], build.noise_built())
+        kw = dict(duration=0.1, n_paths=2, perturbation=WhiteNoise(0.4), progress=False)
+        a = pm.simulate("dip_platform", "state_feedback", native=True, **kw)
+        b = pm.simulate("dip_platform", "state_feedback", native=False, **kw)
+        print(np.array_equal(a.qpos, b.qpos) and np.array_equal(a.ctrl, b.ctrl))
+    """
+    first = _python(code, env)
+    assert first.stdout.split() == ["True", "False", "True"], first.stderr
+    assert "building the plugin without the in-step noise" in first.stderr
+    again = _python(code, env)
+    assert again.stdout.split() == ["True", "False", "True"], again.stderr
+    assert "building" not in again.stderr

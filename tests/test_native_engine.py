@@ -240,3 +240,28 @@ def test_engine_drawn_noise_when_the_plugin_has_none(monkeypatch):
     kw = dict(model="dip_platform", controller="state_feedback", duration=0.3, n_paths=3,
               seed=2, perturbation=WhiteNoise(0.4))
     _same(_run(False, **kw), _run(True, **kw))
+
+
+def test_dip_lanes_run_applied_with_the_noise_in_the_step(rollout):
+    """The DIP's plain motors: the lane steps applied mode with the controller noise drawn
+    by the plugin (nothing drawn for it in Python), and still gives the Python path's bits,
+    also for streams whose SFC64 words read as signalling NaNs when stored as doubles
+    (seed 2, path 4739)."""
+    kw = dict(controller="state_feedback", duration=0.2, perturbation=WhiteNoise(0.4),
+              seed=2, paths=[4739, 4743, 5191], n_paths=3)
+    nat, r = rollout("dip_platform", native=True, progress=False, **kw)
+    lane = r.lanes[0]
+    assert (lane.law.mode, lane.law.noise, lane.inputs.noise_in_step) == ("applied", 2, True)
+    words = lane.inputs.ctrl_streams.words().view(np.float64)
+    assert np.isnan(words).any()  # the regression case: NaN bit patterns survive
+    _same(_run(False, model="dip_platform", **kw), nat)
+
+
+def test_law_actuators_that_are_not_plain_motors_run_in_python():
+    """The plugin writes its actuators' forces itself, bypassing MuJoCo's gain, bias and
+    limits: a law actuator with another gain falls back to Python, with the reason."""
+    dip = pm.load_model("dip_platform")
+    dip.mjmodel.actuator_gainprm[int(dip.joint_actuators[0]), 0] = 2.0
+    tr = pm.simulate(dip, "state_feedback", duration=0.02, progress=False)
+    assert tr.metadata["native"] is False
+    assert "must be plain joint motors" in tr.metadata["native_reason"]

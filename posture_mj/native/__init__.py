@@ -43,6 +43,8 @@ PLUGIN_NAME = "posture_mj.feedback"
 LAWS = ("linear", "onoff")
 #: How the plugin applies its output (config ``mode``).
 MODES = ("actuator", "applied")
+#: Most actuators per group and noise variates per step (``MAX_N`` of feedback.c).
+MAX_N = 32
 #: Scalars of the on-off law before its matrices (order of feedback.c).
 ONOFF_SCALARS = ("omega1", "omega2", "k", "g0", "gamma", "c0", "gravity", "inertia",
                  "phi_stiffness", "phi_damping")
@@ -169,5 +171,5 @@ def available() -> bool:
     return ensure()[0]
 
 
-__all__ = ["LAWS", "MODES", "PLUGIN_NAME", "NativeLaw", "add_plugin", "available",
+__all__ = ["LAWS", "MAX_N", "MODES", "PLUGIN_NAME", "NativeLaw", "add_plugin", "available",
            "delay_offset", "linear_params", "noise_offset", "onoff_params", "state_size"]

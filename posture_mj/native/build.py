@@ -6,7 +6,9 @@ linked to the wheel's own ``libmujoco.so.<version>`` (Python loads libmujoco ``R
 so the plugin must name it to resolve MuJoCo's symbols).  The in-step noise links numpy's
 own ziggurat statically (``numpy/random/lib/libnpyrandom.a``, with ``numpy/random/bitgen.h``
 from ``numpy.get_include()``), so its normal variates are numpy's bit for bit; a numpy without
-them gives a plugin without noise (:func:`noise_built`; the engine then draws the noise).
+them, or a link with it that fails, gives a plugin without noise (built with
+``-DPOSTURE_MJ_NO_NOISE``, cached apart; :func:`noise_built`; the engine then draws the
+noise).  ``-Wl,-z,defs`` makes a missing symbol a link error, not a load error.
 The binary depends on the exact mujoco version (struct layouts) and on numpy's code, so it is
 cached per version and source:
 
@@ -48,6 +50,7 @@ CFLAGS = ("-O2", "-std=c99", "-ffp-contract=off", "-fno-fast-math", "-shared", "
 
 _lock = threading.Lock()
 _loaded: Path | None = None  # the library registered in this process
+_loaded_noise = False  # whether it was built with the in-step noise
 _failed: str | None = None  # why the first attempt failed (not retried in this process)
 
 
@@ -91,7 +94,10 @@ def npyrandom() -> tuple[Path, Path] | None:
 
 
 def noise_built() -> bool:
-    """Whether the plugin (as this numpy builds it) draws the controller noise in the step."""
+    """Whether the plugin draws the controller noise in the step: the loaded library's build,
+    else whether this numpy can build it."""
+    if _loaded is not None:
+        return _loaded_noise
     return npyrandom() is not None
 
 
@@ -110,15 +116,16 @@ def cache_root() -> Path:
     return Path(base) / "posture_mj" / "native"
 
 
-def build_key(cc: str | None = None) -> str:
+def build_key(cc: str | None = None, noise: bool = True) -> str:
     """``<mujoco version>-<hash>`` of the source, the flags, the compiler's path and numpy's
-    version and random library (whose ziggurat the plugin links)."""
+    version and random library (whose ziggurat the plugin links; ``noise`` False: the build
+    without it)."""
     import numpy
 
     h = hashlib.sha256(SOURCE.read_bytes())
     h.update(" ".join(CFLAGS).encode())
     h.update(str(cc or compiler()).encode())
-    npy = npyrandom()
+    npy = npyrandom() if noise else None
     h.update(f"numpy {numpy.__version__} {npy}".encode())
     return f"{mujoco.__version__}-{h.hexdigest()[:16]}"
 
@@ -132,17 +139,18 @@ def is_built() -> bool:
     return library_path().exists()
 
 
-def _compile(cc: str, target: Path) -> None:
+def _compile(cc: str, target: Path, noise: bool = True) -> None:
     lib = mujoco_library()
     if lib is None:
         raise PostureError(f"no libmujoco.so.* next to {mujoco.__file__}")
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=".build-", suffix=".so", dir=target.parent)
     os.close(fd)
-    npy = npyrandom()
-    noise = ["-I", str(npy[0])] if npy else ["-DPOSTURE_MJ_NO_NOISE"]
-    cmd = [cc, *CFLAGS, "-I", str(include_dir()), *noise, str(SOURCE), "-o", tmp,
-           *([str(npy[1])] if npy else []), "-L", str(lib.parent), f"-l:{lib.name}", "-lm"]
+    npy = npyrandom() if noise else None
+    defs = ["-I", str(npy[0])] if npy else ["-DPOSTURE_MJ_NO_NOISE"]
+    cmd = [cc, *CFLAGS, "-I", str(include_dir()), *defs, str(SOURCE), "-o", tmp,
+           *([str(npy[1])] if npy else []), "-L", str(lib.parent), f"-l:{lib.name}", "-lm",
+           "-Wl,-z,defs"]
     try:
         done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         if done.returncode != 0:
@@ -154,19 +162,8 @@ def _compile(cc: str, target: Path) -> None:
             os.unlink(tmp)
 
 
-def _build() -> Path:
-    """The cached library, compiled first when missing (under the folder's lock)."""
-    hv = header_version()
-    if hv is None:
-        raise PostureError(f"the mujoco wheel has no C headers ({include_dir()})")
-    if hv != mujoco.mj_version():
-        raise PostureError(f"mujoco {mujoco.mj_version()} does not match its headers ({hv})")
-    cc = compiler()
-    target = cache_root() / build_key(cc) / LIBRARY
-    if target.exists():
-        return target
-    if cc is None:
-        raise PostureError("no C compiler (cc, gcc, $CC or $POSTURE_MJ_CC) to build it")
+def _locked_compile(cc: str, target: Path, noise: bool) -> None:
+    """Compile ``target`` unless another process has (under the folder's lock)."""
     target.parent.mkdir(parents=True, exist_ok=True)
     import fcntl
 
@@ -175,23 +172,54 @@ def _build() -> Path:
         if not target.exists():
             print(f"posture-mj: building the native feedback plugin for mujoco "
                   f"{mujoco.__version__} with {Path(cc).name} -> {target}", file=sys.stderr)
-            _compile(cc, target)
-    return target
+            _compile(cc, target, noise)
+
+
+def _build() -> tuple[Path, bool]:
+    """The cached library and whether it draws the noise, compiled first when missing: with
+    numpy's ziggurat when numpy has it, else (or when that build fails) without."""
+    hv = header_version()
+    if hv is None:
+        raise PostureError(f"the mujoco wheel has no C headers ({include_dir()})")
+    if hv != mujoco.mj_version():
+        raise PostureError(f"mujoco {mujoco.mj_version()} does not match its headers ({hv})")
+    cc = compiler()
+    noisy = npyrandom() is not None
+    with_noise = cache_root() / build_key(cc) / LIBRARY
+    plain = cache_root() / build_key(cc, noise=False) / LIBRARY
+    failed_mark = plain.parent / "noise-build-failed"
+    if noisy and with_noise.exists():
+        return with_noise, True
+    if (not noisy or failed_mark.exists()) and plain.exists():
+        return plain, False
+    if cc is None:
+        raise PostureError("no C compiler (cc, gcc, $CC or $POSTURE_MJ_CC) to build it")
+    if noisy:
+        try:
+            _locked_compile(cc, with_noise, True)
+            return with_noise, True
+        except PostureError as exc:
+            print(f"posture-mj: {exc}; building the plugin without the in-step noise (the "
+                  "engine draws it)", file=sys.stderr)
+            plain.parent.mkdir(parents=True, exist_ok=True)
+            failed_mark.write_text(f"{exc}\n")
+    _locked_compile(cc, plain, False)
+    return plain, False
 
 
 def ensure(require: bool = False) -> tuple[bool, str]:
     """Build (once per mujoco version and source) and load (once per process) the plugin:
     ``(True, "")`` or ``(False, reason)``; ``require`` raises the reason instead."""
-    global _loaded, _failed
+    global _loaded, _loaded_noise, _failed
     with _lock:
         if _loaded is None and _failed is None:
             if os.environ.get(DISABLE_ENV, "").strip() in ("0", "off", "false"):
                 _failed = f"disabled by {DISABLE_ENV}={os.environ[DISABLE_ENV]}"
             else:
                 try:
-                    path = _build()
+                    path, noise = _build()
                     mujoco.mj_loadPluginLibrary(str(path))
-                    _loaded = path
+                    _loaded, _loaded_noise = path, noise
                 except (PostureError, OSError, subprocess.SubprocessError,
                         mujoco.FatalError) as exc:
                     _failed = str(exc)

@@ -36,7 +36,7 @@
  *
  * Applied mode (config "mode" = "applied"): the same law, computed in MuJoCo's position
  * sensor stage (the plugin is also a sensor plugin, needstage mjSTAGE_POS: it reads only
- * qpos, qvel and time), writes the generalised forces
+ * qpos, qvel, ctrl and time), writes the generalised forces
  *
  *     qfrc_applied[dof_i] = gear_i * (ctrl[a_i] + u_i)
  *
@@ -46,7 +46,8 @@
  * qfrc_applied).  The model's other applied forces are the caller's (the engine writes the
  * base forces); the driven dofs' entries are overwritten at every forward.  In the default
  * "actuator" mode the sensor-stage call does nothing; in applied mode the actuator-stage call
- * (only with actuation enabled) passes ctrl through.
+ * (only with actuation enabled) writes zero forces, so ctrl acts once, through qfrc_applied.
+ * Applied mode needs the sensor stage: init warns when mjDSBL_SENSOR is set.
  *
  * Noise (config "noise" = m > 0): additive white noise f = B xi drawn inside the step, xi m
  * standard normal variates per physics step from a per-group SFC64 stream whose 256-bit state
@@ -135,7 +136,6 @@ typedef struct {
   int* act;    /* n * groups actuator ids */
   int* qadr;   /* their joints' qpos addresses */
   int* dadr;   /* their joints' dof addresses */
-  mjtNum* gear; /* their gears (applied mode) */
 } Instance;
 
 static int config_int(const mjModel* m, int instance, const char* key, int dflt) {
@@ -225,7 +225,6 @@ static void free_instance(Instance* p) {
   free(p->act);
   free(p->qadr);
   free(p->dadr);
-  free(p->gear);
   free(p);
 }
 
@@ -238,8 +237,7 @@ static Instance* new_instance(int n, int groups) {
   p->act = (int*)calloc(total, sizeof(int));
   p->qadr = (int*)calloc(total, sizeof(int));
   p->dadr = (int*)calloc(total, sizeof(int));
-  p->gear = (mjtNum*)calloc(total, sizeof(mjtNum));
-  if (!p->act || !p->qadr || !p->dadr || !p->gear) {
+  if (!p->act || !p->qadr || !p->dadr) {
     free_instance(p);
     return NULL;
   }
@@ -285,6 +283,10 @@ static int init(const mjModel* m, mjData* d, int instance) {
     mju_warning(PLUGIN_NAME ": built without numpy's libnpyrandom: no in-step noise");
     return -1;
   }
+  if (mode == 1 && (m->opt.disableflags & mjDSBL_SENSOR)) {
+    mju_warning(PLUGIN_NAME ": applied mode computes in the sensor stage, which this model "
+                "disables: no feedback");
+  }
   Instance* p = new_instance(n, groups);
   if (!p) return -1;
   p->law = law;
@@ -308,7 +310,6 @@ static int init(const mjModel* m, mjData* d, int instance) {
     p->act[found] = a;
     p->qadr[found] = m->jnt_qposadr[j];
     p->dadr[found] = m->jnt_dofadr[j];
-    p->gear[found] = m->actuator_gear[6 * a];
     found++;
   }
   if (found != total) {
@@ -339,9 +340,26 @@ static void copy(mjData* dest, const mjModel* m, const mjData* src, int instance
     memcpy(p->act, s->act, total);
     memcpy(p->qadr, s->qadr, total);
     memcpy(p->dadr, s->dadr, total);
-    memcpy(p->gear, s->gear, sizeof(mjtNum) * (size_t)s->n * (size_t)s->groups);
   }
   dest->plugin_data[instance] = (uintptr_t)p;
+}
+
+/* sum_k c[k] x[k] in order k = 0, 1, ..., exact zeros of c skipped (the first term is the
+ * product itself, an all-zero c gives 0.0): the accumulation of
+ * posture_mj.rollout.linalg.apply_matrix / ColumnCombination */
+static mjtNum accumulate(const mjtNum* c, const mjtNum* x, int count) {
+  mjtNum y = 0.0;
+  int first = 1;
+  for (int k = 0; k < count; k++) {
+    if (c[k] == 0.0) continue;
+    if (first) {
+      y = c[k] * x[k];
+      first = 0;
+    } else {
+      y = y + c[k] * x[k];
+    }
+  }
+  return y;
 }
 
 /* u = G z + c, the accumulation of posture_mj.rollout.linalg.ColumnCombination */
@@ -357,18 +375,7 @@ static void linear_law(const Instance* p, int g, const mjData* d, const mjtNum* 
   }
   const mjtNum* c = prm + n * nz;
   for (int i = 0; i < n; i++) {
-    const mjtNum* g = prm + i * nz;
-    mjtNum y = 0.0;
-    int first = 1;
-    for (int k = 0; k < nz; k++) {
-      if (g[k] == 0.0) continue;
-      if (first) {
-        y = g[k] * zz[k];
-        first = 0;
-      } else {
-        y = y + g[k] * zz[k];
-      }
-    }
+    mjtNum y = accumulate(prm + i * nz, zz, nz);
     if (c[i] != 0.0) y = y + c[i];
     u[i] = y;
   }
@@ -397,19 +404,7 @@ static void onoff_law(const Instance* p, int g, const mjData* d, const mjtNum* p
   f[1] = inertia * u2;
   if (n == 3) f[2] = -phi_k * d->qpos[qadr[2]] - phi_d * d->qvel[dadr[2]];
   for (int i = 0; i < n; i++) {
-    mjtNum y = 0.0;
-    int first = 1;
-    for (int j = 0; j < n; j++) {
-      mjtNum a = pt[i * n + j];
-      if (a == 0.0) continue;
-      if (first) {
-        y = f[j] * a;
-        first = 0;
-      } else {
-        y = y + f[j] * a;
-      }
-    }
-    u[i] = y / gear[i];
+    u[i] = accumulate(pt + i * n, f, n) / gear[i];
   }
 }
 
@@ -457,27 +452,14 @@ static void draw_noise(int n, int m_xi, mjtNum* nz, long step) {
   if (nz[0] == (mjtNum)step) return;  /* this step's noise is drawn already */
   uint64_t st[4];
   memcpy(st, nz + 1, sizeof(st));
-  bitgen_t bitgen = {st, sfc64_next64, sfc64_next32, sfc64_double, sfc64_next64};
+  bitgen_t bitgen = {.state = st, .next_uint64 = sfc64_next64, .next_uint32 = sfc64_next32,
+                     .next_double = sfc64_double, .next_raw = sfc64_next64};
   mjtNum xi[MAX_N];
   for (int k = 0; k < m_xi; k++) xi[k] = random_standard_normal(&bitgen);
   memcpy(nz + 1, st, sizeof(st));
   const mjtNum* b = nz + 5;
   mjtNum* f = nz + 5 + n * m_xi;
-  for (int i = 0; i < n; i++) {  /* apply_matrix: in order, zero coefficients skipped */
-    mjtNum y = 0.0;
-    int first = 1;
-    for (int k = 0; k < m_xi; k++) {
-      mjtNum c = b[i * m_xi + k];
-      if (c == 0.0) continue;
-      if (first) {
-        y = xi[k] * c;
-        first = 0;
-      } else {
-        y = y + xi[k] * c;
-      }
-    }
-    f[i] = y;
-  }
+  for (int i = 0; i < n; i++) f[i] = accumulate(b + i * m_xi, xi, m_xi);  /* apply_matrix */
   nz[0] = (mjtNum)step;
 }
 #endif
@@ -492,13 +474,9 @@ static void compute(const mjModel* m, mjData* d, int instance, int capability_bi
   }
   int n = p->n, np = n_params(p->law, n);
   int size = group_size(p->law, n, p->slots, p->noise);
-  if (p->applied && !sensor) {  /* actuation enabled in applied mode: ctrl passes through */
-    for (int g = 0; g < p->groups; g++) {
-      for (int i = 0; i < n; i++) {
-        int a = p->act[g * n + i];
-        d->actuator_force[a] = d->ctrl[m->actuator_ctrladr[a]];
-      }
-    }
+  if (p->applied && !sensor) {  /* actuation enabled in applied mode: the forces are in
+                                 * qfrc_applied (ctrl included) */
+    for (int i = 0; i < n * p->groups; i++) d->actuator_force[p->act[i]] = 0.0;
     return;
   }
   long step = lround(d->time / m->opt.timestep);
@@ -527,7 +505,7 @@ static void compute(const mjModel* m, mjData* d, int instance, int capability_bi
       mjtNum u = f ? state[i] + f[i] : state[i];
       mjtNum force = d->ctrl[m->actuator_ctrladr[a]] + u;
       if (p->applied) {
-        d->qfrc_applied[p->dadr[g * n + i]] = p->gear[g * n + i] * force;
+        d->qfrc_applied[p->dadr[g * n + i]] = m->actuator_gear[6 * a] * force;
       } else {
         d->actuator_force[a] = force;
       }

@@ -37,9 +37,9 @@ import numpy as np
 
 from ..controllers import Delayed
 from ..errors import PostureError
-from ..native import LAWS, NativeLaw, delay_offset, noise_offset, state_size
+from ..native import LAWS, MAX_N, NativeLaw, delay_offset, noise_offset, state_size
 from .inputs import ControlInputs
-from .packing import direct_joint_forces
+from .packing import direct_joint_forces, plain_motors
 
 #: ``simulate(native=...)`` values.
 NATIVE_CHOICES = (None, True, False)
@@ -84,6 +84,11 @@ def _why_not(request: Any, controller: Any) -> tuple[NativeLaw | None, str]:
     if np.asarray(law.params).shape[-1] != law.n_params:
         raise PostureError(f"controller {name!r}: native law {law.law!r} of {law.n} "
                            f"actuators needs {law.n_params} parameters")
+    if law.n > MAX_N:
+        return None, f"the native plugin drives at most {MAX_N} actuators per path"
+    if not plain_motors(m)[list(law.actuators)].all():
+        return None, ("the native plugin writes its actuators' forces itself: they must be "
+                      "plain joint motors (fixed gain 1, no bias, dynamics or limits)")
     if law.index == "path" and int(request.path_ids.max()) >= len(law.params):
         return None, f"controller {name!r} has per-path parameters for fewer paths"
     return law.for_control_period(request.ctrl_every * request.dt), "native"
@@ -106,16 +111,18 @@ def native_law(request: Any, controller: Any) -> tuple[NativeLaw | None, str]:
     return law, reason
 
 
-def in_layout(law: NativeLaw, model: Any, noise_b: np.ndarray | None) -> NativeLaw:
+def in_layout(law: NativeLaw, model: Any, noise_b: np.ndarray | None,
+              applied: bool = True) -> NativeLaw:
     """``law`` with the lane's mode and in-step noise (module docstring); ``noise_b``: the
-    controller's noise matrix (joint actuators x variates), None without noise."""
+    controller's noise matrix (joint actuators x variates), None without noise; ``applied``
+    False: actuator mode (``LaneOptions.direct_forces=False``)."""
     from ..native.build import noise_built
 
-    in_step = noise_b is not None and noise_built() and \
+    in_step = noise_b is not None and noise_built() and noise_b.shape[1] <= MAX_N and \
         list(law.actuators) == [int(a) for a in model.joint_actuators]
     m = model.mjmodel
     sensors = not m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_SENSOR)  # the stage
-    plain = direct_joint_forces(m) is not None and sensors  # applied mode runs in
+    plain = applied and direct_joint_forces(m) is not None and sensors  # applied mode runs in
     mode = "applied" if plain and (noise_b is None or in_step) else "actuator"
     return law.in_layout(mode, noise_b.shape[1] if in_step else 0)
 

@@ -199,6 +199,29 @@ def rollout_model(model: Any, replicas: int, dt: float | None = None,
     return m, direct
 
 
+def plain_motors(m: mujoco.MjModel) -> np.ndarray:
+    """Per actuator: a plain motor on a hinge or slide joint, whose force is exactly ``gear
+    ctrl`` on that joint's dof (fixed gain 1, no bias, dynamics, limits, clamping, armature,
+    damping, delay or plugin, one control input, a scalar gear; the joint without an
+    actuator force limit)."""
+    joint = int(mujoco.mjtTrn.mjTRN_JOINT)
+    hinge_or_slide = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+    joints = np.where(m.actuator_trntype == joint, m.actuator_trnid[:, 0], 0)
+    return ((m.actuator_trntype == joint)
+            & (m.actuator_dyntype == int(mujoco.mjtDyn.mjDYN_NONE))
+            & (m.actuator_gaintype == int(mujoco.mjtGain.mjGAIN_FIXED))
+            & (m.actuator_biastype == int(mujoco.mjtBias.mjBIAS_NONE))
+            & (m.actuator_gainprm[:, 0] == 1.0)
+            & ~m.actuator_ctrllimited.astype(bool) & ~m.actuator_forcelimited.astype(bool)
+            & (m.actuator_armature == 0) & (m.actuator_damping == 0)
+            & ~m.actuator_dampingpoly.reshape(m.nu, -1).any(axis=1)
+            & (m.actuator_delay == 0) & (m.actuator_plugin < 0) & (m.actuator_ctrlnum == 1)
+            & ~m.actuator_gear[:, 1:].any(axis=1)
+            & np.isin(m.jnt_type[joints], hinge_or_slide)
+            & ~m.jnt_actfrclimited[joints].astype(bool)
+            & ~m.actuator_ctrlspec.reshape(m.nu, -1).any(axis=1))
+
+
 def direct_joint_forces(m: mujoco.MjModel) -> DirectForces | None:
     """``(dofs, gear)`` when every actuator of ``m`` is a plain motor on its own hinge or slide
     joint (without an actuator force range on the joint): then actuator ``a`` adds
@@ -215,31 +238,14 @@ def direct_joint_forces(m: mujoco.MjModel) -> DirectForces | None:
     them zero) to the same smooth force (``tests/test_engine.py`` replays the engine's controls
     through the actuated model bit for bit).
     """
-    joint = int(mujoco.mjtTrn.mjTRN_JOINT)
-    hinge_or_slide = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
     nu = m.nu
     if nu == 0 or m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_ACTUATION):
         return None
     if m.opt.disableactuator or m.nplugin or m.jnt_actgravcomp.any():
         return None
-    if not ((m.actuator_trntype == joint).all()
-            and (m.actuator_dyntype == int(mujoco.mjtDyn.mjDYN_NONE)).all()
-            and (m.actuator_gaintype == int(mujoco.mjtGain.mjGAIN_FIXED)).all()
-            and (m.actuator_biastype == int(mujoco.mjtBias.mjBIAS_NONE)).all()
-            and (m.actuator_gainprm[:, 0] == 1.0).all()
-            and not m.actuator_ctrllimited.any() and not m.actuator_forcelimited.any()
-            and not m.actuator_armature.any() and not m.actuator_damping.any()
-            and not m.actuator_dampingpoly.any() and not m.actuator_delay.any()
-            and (m.actuator_plugin < 0).all()
-            and (m.actuator_ctrlnum == 1).all()
-            and np.array_equal(m.actuator_ctrladr, np.arange(nu))
-            and not m.actuator_gear[:, 1:].any()):
+    if not plain_motors(m).all() or not np.array_equal(m.actuator_ctrladr, np.arange(nu)):
         return None
     joints = m.actuator_trnid[:, 0]
-    if not np.isin(m.jnt_type[joints], hinge_or_slide).all():
-        return None
-    if m.jnt_actfrclimited[joints].any() or m.actuator_ctrlspec.any():
-        return None  # MuJoCo clamps the joint's actuator force / other input signatures
     dofs = m.jnt_dofadr[joints]
     if not np.array_equal(dofs, np.arange(dofs[0], dofs[0] + nu)):
         return None
