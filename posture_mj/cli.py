@@ -47,13 +47,15 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
     from .native import build
 
     built = "built" if build.is_built() else "not built yet: builds on first use"
+    noise = "the controller noise drawn in the step" if build.noise_built() else \
+        "the controller noise drawn by the engine"
     for name in controllers.available():
         factory = controllers._REGISTRY[name]
         doc = (factory.__doc__ or "").strip().splitlines()
         print(f"{name:16s} {doc[0] if doc else ''}")
         if hasattr(factory, "native_spec"):
             print(f"{'':16s} native path: yes ({built})")
-    print(f"native plugin: {build.library_path()} ({built})")
+    print(f"native plugin: {build.library_path()} ({built}; {noise})")
     return 0
 
 

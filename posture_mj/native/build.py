@@ -131,7 +131,14 @@ def build_key(cc: str | None = None, noise: bool = True) -> str:
 
 
 def library_path() -> Path:
-    """Where this source's library for this mujoco lives in the cache (built or not)."""
+    """Where this source's library for this mujoco lives in the cache (built or not): the
+    loaded one, else the build with the in-step noise, else the one without it that
+    replaced a failed build with it."""
+    if _loaded is not None:
+        return _loaded
+    plain = cache_root() / build_key(noise=False) / LIBRARY
+    if (plain.parent / "noise-build-failed").exists() and plain.exists():
+        return plain
     return cache_root() / build_key() / LIBRARY
 
 
