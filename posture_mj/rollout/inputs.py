@@ -39,8 +39,7 @@ class ControlInputs:
 
     def __init__(self, model: PostureModel, controller: Controller, dt: float,
                  perturbation: Perturbation | None, seed: int, path_ids: np.ndarray,
-                 block: int, nsim: int, replicas: int, noise_in_step: bool = False,
-                 noise_b: np.ndarray | None | bool = False) -> None:
+                 block: int, nsim: int, replicas: int, noise_in_step: bool = False) -> None:
         self.model, self.dt, self.perturbation = model, dt, perturbation
         self.path_ids = path_ids
         n, n_rows, nu = len(path_ids), nsim * replicas, model.mjmodel.nu
@@ -48,10 +47,7 @@ class ControlInputs:
         base = model.base
         self.base_cols = columns(base.actuator_ids)
         self.joint_cols = columns(model.joint_actuators)
-        #: The controller's noise matrix (``noise_b``: as :func:`noise_matrix` gave it, if
-        #: the caller has it already).
-        self.noise_b = noise_matrix(controller, dt, len(model.joint_actuators)) \
-            if noise_b is False else noise_b
+        self.noise_b = noise_matrix(controller, dt, len(model.joint_actuators))
         #: The native plugin draws the controller noise itself (``noise_b`` goes into its
         #: state; :class:`.nativepath.NativeDrive`): nothing to draw here.
         self.noise_in_step = noise_in_step and self.noise_b is not None

@@ -83,8 +83,8 @@ class Lane:
         controller.reset(n)
         #: The native plugin's law (None: the controller runs in Python) and why.
         self.law, self.native_reason = native_law(request, controller)
-        noise_b = noise_matrix(controller, request.dt, len(model.joint_actuators))
         if self.law is not None:  # applied or actuator mode, noise in the step or not
+            noise_b = noise_matrix(controller, request.dt, len(model.joint_actuators))
             self.law = in_layout(self.law, model, noise_b, options.direct_forces is not False)
         mjm, direct = rollout_model(model, replicas, request.dt,
                                     direct_forces=options.direct_forces is not False,
@@ -107,8 +107,7 @@ class Lane:
         self.states.write(request.qpos0[rows], request.qvel0[rows])
         self.inputs = ControlInputs(model, controller, request.dt, request.perturbation,
                                     request.seed, path_ids, self.block, nsim, replicas,
-                                    noise_in_step=self.law is not None and self.law.noise > 0,
-                                    noise_b=noise_b)
+                                    noise_in_step=self.law is not None and self.law.noise > 0)
         if self.law is not None:  # parameters into the plugin state before the first forward
             self.drive: ActuatorDrive | JointForceDrive | NativeDrive = NativeDrive(
                 sims, self.inputs, seg, self.law, self.law.rows(path_ids, rows),

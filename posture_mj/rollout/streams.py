@@ -52,13 +52,6 @@ def path_generator(seed: int, path: int, stream: int) -> np.random.Generator:
     return np.random.Generator(np.random.SFC64(np.random.SeedSequence([seed, path, stream])))
 
 
-def generator_words(gens: Sequence[np.random.Generator]) -> np.ndarray:
-    """``(n, 4)`` uint64: the SFC64 state words of ``gens`` (what the native plugin draws its
-    in-step noise from, continuing each generator's stream)."""
-    return np.array([g.bit_generator.state["state"]["state"] for g in gens],
-                    dtype=np.uint64).reshape(len(gens), 4)
-
-
 class PathStreams:
     """One generator per path for one stream; draws are consumed step by step.
 
@@ -77,8 +70,10 @@ class PathStreams:
         return len(self._gens)
 
     def words(self) -> np.ndarray:
-        """``(n_paths, 4)`` uint64: each path's generator state (:func:`generator_words`)."""
-        return generator_words(self._gens)
+        """``(n_paths, 4)`` uint64: each path's SFC64 state words (what the native plugin
+        draws its in-step noise from, continuing each stream)."""
+        return np.array([g.bit_generator.state["state"]["state"] for g in self._gens],
+                        dtype=np.uint64).reshape(self.n_paths, 4)
 
     def standard_normal(self, n_steps: int, k: int) -> np.ndarray:
         """``(n_steps, n_paths, k)`` standard normal numbers, each path from its own stream.
