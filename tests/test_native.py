@@ -8,6 +8,7 @@ Engine level: ``tests/test_native_engine.py``.
 
 from __future__ import annotations
 
+import ctypes
 import os
 import subprocess
 import sys
@@ -383,6 +384,28 @@ def test_in_step_noise_is_numpys_variates_once_per_step():
         assert np.array_equal(d.actuator_force[cols], d.plugin_state[:law.n] + f)
         mujoco.mj_step(m, d)
     assert np.abs(d.qpos).max() > 1e-4  # the noise moved the pendulum
+
+
+def test_inline_ziggurat_is_numpys_over_a_long_stream():
+    """The plugin draws numpy's ziggurat fast path inline (its tables read back from numpy's
+    function at load) and numpy's own function for the rest: 20000 steps (40000 variates, of
+    which numpy's slow path takes about 0.7%) give numpy's bits; the fast path is on."""
+    lib = ctypes.CDLL(str(build.library_path()))
+    assert lib.posture_mj_feedback_fast_normal() == 1
+    model, ctrl, law, m = _noise_model("actuator")
+    b = np.array([[1.0, 0.0], [0.5, 2.0]])
+    words = streams.PathStreams(11, [3], streams.CONTROLLER).words()[0]
+    n = 20000
+    ref = apply_matrix(streams.path_generator(11, 3, streams.CONTROLLER).standard_normal(
+        (n, 2)), b)
+    d = mujoco.MjData(m)
+    f_at = _seed_noise(d, law, b, words)
+    f = np.empty((n, law.n))
+    for k in range(n):
+        d.time = k * m.opt.timestep  # the step number the plugin draws for, without stepping
+        mujoco.mj_forward(m, d)
+        f[k] = d.plugin_state[f_at:f_at + law.n]
+    assert np.array_equal(f, ref)
 
 
 def test_applied_mode_equals_actuator_mode():

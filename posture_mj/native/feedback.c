@@ -108,17 +108,116 @@ double random_standard_normal(bitgen_t* bitgen_state);
 static inline uint64_t rotl64(uint64_t value, unsigned int rot) {
   return (value << rot) | (value >> ((-rot) & 63));
 }
-static uint64_t sfc64_next64(void* st) {
-  uint64_t* s = (uint64_t*)st;
+static inline uint64_t sfc64_step(uint64_t* s) {
   const uint64_t tmp = s[0] + s[1] + s[3]++;
   s[0] = s[1] ^ (s[1] >> 11);
   s[1] = s[2] + (s[2] << 3);
   s[2] = rotl64(s[2], 24) + tmp;
   return tmp;
 }
-static uint32_t sfc64_next32(void* st) { return (uint32_t)(sfc64_next64(st) >> 32); }
+static uint64_t sfc64_next64(void* st) { return sfc64_step((uint64_t*)st); }
+static uint32_t sfc64_next32(void* st) { return (uint32_t)(sfc64_step((uint64_t*)st) >> 32); }
 static double sfc64_double(void* st) {
-  return (double)(sfc64_next64(st) >> 11) * (1.0 / 9007199254740992.0);
+  return (double)(sfc64_step((uint64_t*)st) >> 11) * (1.0 / 9007199254740992.0);
+}
+
+/* numpy's own draw from SFC64 state words s */
+static double numpy_normal(uint64_t* s) {
+  bitgen_t bitgen = {.state = s, .next_uint64 = sfc64_next64, .next_uint32 = sfc64_next32,
+                     .next_double = sfc64_double, .next_raw = sfc64_next64};
+  return random_standard_normal(&bitgen);
+}
+
+/* The ziggurat's fast path inline (numpy's random_standard_normal returns there 99.3% of the
+ * time: x = rabs * wi[idx] with sign, if rabs < ki[idx]); else numpy's own function from the
+ * same generator state.  numpy's tables (wi_double, ki_double) are static in its library, so
+ * zig_probe() reads them back from its random_standard_normal at load (a bit generator that
+ * returns chosen words), then checks the fast path against numpy's function over 20000
+ * draws; zig_ready stays 0 (numpy's function for every draw) if anything differs. */
+static double zig_w[256];
+static uint64_t zig_k[256];
+static int zig_ready = 0;
+
+typedef struct {
+  uint64_t first; /* the word of the first draw; then 0 (idx 0, rabs 0: a fast return) */
+  int calls;
+  int doubles;    /* next_double calls: the slow path */
+} Probe;
+
+static uint64_t probe_next64(void* st) {
+  Probe* p = (Probe*)st;
+  return p->calls++ == 0 ? p->first : 0;
+}
+static uint32_t probe_next32(void* st) { return (uint32_t)(probe_next64(st) >> 32); }
+static double probe_double(void* st) {
+  ((Probe*)st)->doubles++;
+  return 0.5;
+}
+
+/* numpy's draw for the word with table index idx, positive sign and mantissa rabs; slow:
+ * whether it left the fast path; once: whether it used that word alone (no second word) */
+static double probe(int idx, uint64_t rabs, int* slow, int* once) {
+  Probe p = {((rabs << 1) << 8) | (uint64_t)idx, 0, 0};
+  bitgen_t b = {.state = &p, .next_uint64 = probe_next64, .next_uint32 = probe_next32,
+                .next_double = probe_double, .next_raw = probe_next64};
+  double x = random_standard_normal(&b);
+  *slow = p.doubles > 0 || p.calls > 1;
+  *once = p.calls == 1;
+  return x;
+}
+
+static inline int zig_fast(uint64_t r, double* x) {
+  int idx = (int)(r & 0xff);
+  r >>= 8;
+  uint64_t rabs = (r >> 1) & 0x000fffffffffffffULL;
+  double v = (double)rabs * zig_w[idx];
+  if (r & 0x1) v = -v;
+  *x = v;
+  return rabs < zig_k[idx];
+}
+
+/* a standard normal variate from SFC64 state words s, as numpy draws it */
+static inline double normal(uint64_t* s) {
+  if (zig_ready) {
+    uint64_t saved[4] = {s[0], s[1], s[2], s[3]};
+    double x;
+    if (zig_fast(sfc64_step(s), &x)) return x;
+    memcpy(s, saved, sizeof(saved)); /* the slow path: numpy's function from the same state */
+  }
+  return numpy_normal(s);
+}
+
+static void zig_probe(void) {
+  const uint64_t top = 1ULL << 52; /* rabs has 52 bits */
+  for (int idx = 0; idx < 256; idx++) {
+    int slow = 0, once = 0;
+    /* 1 * wi[idx]: the fast path's x, or (idx > 0) the x the wedge test accepts */
+    zig_w[idx] = probe(idx, 1, &slow, &once);
+    if (!once || (slow && idx == 0)) return;
+    probe(idx, 0, &slow, &once);
+    if (slow) { /* ki[idx] = 0: never the fast path */
+      zig_k[idx] = 0;
+      continue;
+    }
+    uint64_t lo = 0, hi = top; /* ki = the smallest rabs that leaves the fast path */
+    while (hi - lo > 1) {
+      uint64_t mid = lo + (hi - lo) / 2;
+      probe(idx, mid, &slow, &once);
+      if (slow) hi = mid; else lo = mid;
+    }
+    zig_k[idx] = hi;
+  }
+  uint64_t a[4] = {0x9e3779b97f4a7c15ULL, 0xbf58476d1ce4e5b9ULL, 0x94d049bb133111ebULL, 1};
+  uint64_t b[4];
+  memcpy(b, a, sizeof(a));
+  zig_ready = 1;
+  for (int k = 0; k < 20000; k++) {
+    double x = normal(a), y = numpy_normal(b);
+    if (memcmp(&x, &y, sizeof(x)) != 0 || memcmp(a, b, sizeof(a)) != 0) {
+      zig_ready = 0;
+      return;
+    }
+  }
 }
 #define NOISE_BUILT 1
 #else
@@ -347,7 +446,7 @@ static void copy(mjData* dest, const mjModel* m, const mjData* src, int instance
 /* sum_k c[k] x[k] in order k = 0, 1, ..., exact zeros of c skipped (the first term is the
  * product itself, an all-zero c gives 0.0): the accumulation of
  * posture_mj.rollout.linalg.apply_matrix / ColumnCombination */
-static mjtNum accumulate(const mjtNum* c, const mjtNum* x, int count) {
+static inline mjtNum accumulate(const mjtNum* c, const mjtNum* x, int count) {
   mjtNum y = 0.0;
   int first = 1;
   for (int k = 0; k < count; k++) {
@@ -362,12 +461,42 @@ static mjtNum accumulate(const mjtNum* c, const mjtNum* x, int count) {
   return y;
 }
 
+/* one term of accumulate: y (first: no term yet) plus c x, skipped for c == 0 */
+#define ACCUMULATE_TERM(y, first, c, x) \
+  do {                                   \
+    if ((c) != 0.0) {                    \
+      y = (first) ? (c) * (x) : y + (c) * (x); \
+      first = 0;                         \
+    }                                    \
+  } while (0)
+
+/* linear_law for n = 2, z = (q0, q1, v0, v1): accumulate unrolled (the same operations) */
+static inline void linear2(const mjtNum* prm, mjtNum q0, mjtNum q1, mjtNum v0, mjtNum v1,
+                           mjtNum* u) {
+  for (int i = 0; i < 2; i++) {
+    const mjtNum* g = prm + 4 * i;
+    mjtNum y = 0.0;
+    int first = 1;
+    ACCUMULATE_TERM(y, first, g[0], q0);
+    ACCUMULATE_TERM(y, first, g[1], q1);
+    ACCUMULATE_TERM(y, first, g[2], v0);
+    ACCUMULATE_TERM(y, first, g[3], v1);
+    if (prm[8 + i] != 0.0) y = y + prm[8 + i];
+    u[i] = y;
+  }
+}
+
 /* u = G z + c, the accumulation of posture_mj.rollout.linalg.ColumnCombination */
-static void linear_law(const Instance* p, int g, const mjData* d, const mjtNum* prm,
+static inline void linear_law(const Instance* p, int g, const mjData* d,
+                              const mjtNum* prm,
                        mjtNum* u) {
   int n = p->n, nz = 2 * n;
   const int* qadr = p->qadr + g * n;
   const int* dadr = p->dadr + g * n;
+  if (n == 2) {  /* the DIP: the same accumulation, unrolled */
+    linear2(prm, d->qpos[qadr[0]], d->qpos[qadr[1]], d->qvel[dadr[0]], d->qvel[dadr[1]], u);
+    return;
+  }
   mjtNum zz[2 * MAX_N];
   for (int i = 0; i < n; i++) {
     zz[i] = d->qpos[qadr[i]];
@@ -408,8 +537,8 @@ static void onoff_law(const Instance* p, int g, const mjData* d, const mjtNum* p
   }
 }
 
-static void evaluate(const Instance* p, int g, const mjData* d, const mjtNum* prm,
-                     mjtNum* u) {
+static inline void evaluate(const Instance* p, int g, const mjData* d,
+                            const mjtNum* prm, mjtNum* u) {
   if (p->law == LAW_LINEAR) {
     linear_law(p, g, d, prm, u);
   } else {
@@ -452,10 +581,8 @@ static void draw_noise(int n, int m_xi, mjtNum* nz, long step) {
   if (nz[0] == (mjtNum)step) return;  /* this step's noise is drawn already */
   uint64_t st[4];
   memcpy(st, nz + 1, sizeof(st));
-  bitgen_t bitgen = {.state = st, .next_uint64 = sfc64_next64, .next_uint32 = sfc64_next32,
-                     .next_double = sfc64_double, .next_raw = sfc64_next64};
   mjtNum xi[MAX_N];
-  for (int k = 0; k < m_xi; k++) xi[k] = random_standard_normal(&bitgen);
+  for (int k = 0; k < m_xi; k++) xi[k] = normal(st);
   memcpy(nz + 1, st, sizeof(st));
   const mjtNum* b = nz + 5;
   mjtNum* f = nz + 5 + n * m_xi;
@@ -482,10 +609,16 @@ static void compute(const mjModel* m, mjData* d, int instance, int capability_bi
   long step = lround(d->time / m->opt.timestep);
   int noise_at = n + 1 + np + delay_size(n, p->slots);
   (void)noise_at;
-  for (int g = 0; g < p->groups; g++) {
-    mjtNum* state = d->plugin_state + m->plugin_stateadr[instance] + g * size;
+  mjtNum* state = d->plugin_state + m->plugin_stateadr[instance];
+  long last_hold = 0;  /* the groups' holds are usually all the same: one division */
+  int due = 0;
+  for (int g = 0; g < p->groups; g++, state += size) {
     long hold = (long)state[n];
-    if (hold <= 1 || step % hold == 0) {
+    if (hold != last_hold || g == 0) {
+      last_hold = hold;
+      due = hold <= 1 || step % hold == 0;
+    }
+    if (due) {
       if (p->slots > 0) {
         delayed_update(p, g, m, d, state + n + 1, state + n + 1 + np, step, state);
       } else {
@@ -500,17 +633,28 @@ static void compute(const mjModel* m, mjData* d, int instance, int capability_bi
     }
 #endif
     const int* act = p->act + g * n;
+    const int* dadr = p->dadr + g * n;
     for (int i = 0; i < n; i++) {
       int a = act[i];
       mjtNum u = f ? state[i] + f[i] : state[i];
       mjtNum force = d->ctrl[m->actuator_ctrladr[a]] + u;
       if (p->applied) {
-        d->qfrc_applied[p->dadr[g * n + i]] = m->actuator_gear[6 * a] * force;
+        d->qfrc_applied[dadr[i]] = m->actuator_gear[6 * a] * force;
       } else {
         d->actuator_force[a] = force;
       }
     }
   }
+}
+
+/* for the tests: whether the ziggurat's fast path runs inline (1) or numpy's function draws
+ * every variate (0; also in a build without noise) */
+int posture_mj_feedback_fast_normal(void) {
+#if NOISE_BUILT
+  return zig_ready;
+#else
+  return 0;
+#endif
 }
 
 /* a sensor on the instance has no outputs (the plugin is a sensor only to run in that stage) */
@@ -536,5 +680,8 @@ mjPLUGIN_LIB_INIT(posture_mj_feedback) {
   plugin.copy = copy;
   plugin.reset = reset;
   plugin.compute = compute;
+#if NOISE_BUILT
+  zig_probe();
+#endif
   mjp_registerPlugin(&plugin);
 }
