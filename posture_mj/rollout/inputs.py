@@ -51,12 +51,6 @@ class ControlInputs:
         #: The native plugin draws the controller noise itself (``noise_b`` goes into its
         #: state; :class:`.nativepath.NativeDrive`): nothing to draw here.
         self.noise_in_step = noise_in_step and self.noise_b is not None
-        written = set()  # the columns of ``add`` every block overwrites (others are zeroed)
-        if perturbation is not None:
-            written |= {int(a) for a in base.actuator_ids}
-        if self.noise_b is not None and not self.noise_in_step:
-            written |= {int(a) for a in model.joint_actuators}
-        self.writes_all = written == set(range(nu)) and n_rows == n
         self.platform_streams = streams.PathStreams(seed, path_ids, streams.PLATFORM)
         self.ctrl_streams = streams.PathStreams(seed, path_ids, streams.CONTROLLER)
         self.add = np.zeros((block, n_rows, nu))
@@ -69,9 +63,10 @@ class ControlInputs:
     def draw(self, start: int, nb: int, dead: np.ndarray | None) -> None:
         """Base accelerations and controller noise of steps ``start .. start + nb - 1``
         (rows ``dead`` get none)."""
+        # every block writes the same columns of the same rows (base columns with a
+        # perturbation, joint columns with noise drawn here, the lane's rows); the others
+        # and the padding rows are never written: they stay zero without zeroing the block
         n, add = self.n, self.add
-        if not self.writes_all:
-            add[:nb] = 0.0
         if self.perturbation is not None:
             base = self.model.base
             t_block = (start + np.arange(nb)) * self.dt
@@ -79,7 +74,10 @@ class ControlInputs:
                 t_block, self.dt, base.names, self.platform_streams, self.path_ids)
             if not np.isfinite(self.acc[:nb]).all():
                 self._blame_perturbation(t_block)
-            add[:nb, :n, self.base_cols] = base.controls(self.acc[:nb])
+            if isinstance(self.base_cols, slice):  # base.controls straight into the block
+                np.multiply(self.acc[:nb], base.scale, out=add[:nb, :n, self.base_cols])
+            else:
+                add[:nb, :n, self.base_cols] = base.controls(self.acc[:nb])
         if self.noise_b is not None and not self.noise_in_step:
             xi = self.ctrl_streams.standard_normal(nb, self.noise_b.shape[1])
             if isinstance(self.joint_cols, slice):  # straight into the (zeroed) joint columns
