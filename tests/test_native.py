@@ -440,6 +440,54 @@ def test_applied_mode_equals_actuator_mode():
     assert np.array_equal(runs[0], runs[1])
 
 
+def test_in_step_platform_is_white_noise_with_its_bits_once_per_step():
+    """The plugin's platform block: the base acceleration is ``WhiteNoise.acceleration`` of
+    the path's platform stream, bit for bit, one draw per step number (three forwards per
+    step change nothing), and the base force is ``gear * (acc * PrescribedBase.scale)``
+    (the Python path's ``qfrc_applied``); a parked group (``s2`` zero) keeps drawing and
+    applies no force; a config outside the allowed values is refused by name."""
+    from posture_mj.native import platform_offset
+
+    model = pm.load_model("dip_platform")
+    ctrl = make("state_feedback", model)
+    law = ctrl.native_spec(model.default_dt).in_layout("applied", 0, 1)
+    spec = model.spec()
+    add_plugin(spec, law, config_params=True)
+    m = spec.compile()
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+    base, dt, noise = model.base, m.opt.timestep, WhiteNoise(0.4)
+    paths = streams.PathStreams(5, [7], streams.PLATFORM)
+    words = paths.words()[0]
+    acc = noise.acceleration(np.arange(300) * dt, dt, base.names, paths, [7])[:, 0]
+    d = mujoco.MjData(m)
+    at = platform_offset(law.law, law.n, law.slots, law.noise)
+    d.plugin_state[at] = -1.0
+    d.plugin_state[at + 1:at + 5] = words.view(np.float64)
+    a0 = int(base.actuator_ids[0])
+    d.plugin_state[at + 5:at + 8] = [a0 - law.actuators[0], 0.4 / np.sqrt(dt), base.scale[0]]
+    dof, gear = int(base.dof_ids[0]), m.actuator_gear[a0, 0]
+    for k in range(300):
+        for _ in range(3):
+            mujoco.mj_forward(m, d)
+        assert np.array_equal(d.plugin_state[at + 8:at + 9], acc[k]), k
+        assert d.qfrc_applied[dof] == gear * (acc[k, 0] * base.scale[0])
+        mujoco.mj_step(m, d)
+    assert abs(d.qpos[base.qpos_ids[0]]) > 1e-4  # the platform moved
+    d.plugin_state[at + 7] = 0.0  # parked
+    before = d.plugin_state[at + 8]
+    mujoco.mj_forward(m, d)
+    assert d.plugin_state[at + 8] != before and d.qfrc_applied[dof] == 0.0
+    for bad, why in ((dict(platform="40"), "config 'platform'"),
+                     (dict(mode="actuator"), "needs mode 'applied'")):
+        spec = model.spec()
+        add_plugin(spec, law, config_params=True)
+        spec.plugins[0].config = {**spec.plugins[0].config, **bad}
+        if "mode" in bad:
+            del spec.plugins[0].config["mode"]
+        with pytest.raises(Exception, match=why):
+            mujoco.MjData(spec.compile())
+
+
 def test_a_numpy_without_its_random_library_builds_a_plugin_without_noise(tmp_path,
                                                                           monkeypatch):
     """Without ``libnpyrandom.a`` the source still compiles (no in-step noise; the engine

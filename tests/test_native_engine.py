@@ -16,7 +16,7 @@ from reference_cases import FIELDS, cases
 import posture_mj as pm
 from posture_mj.controllers import Delayed, make
 from posture_mj.native import build
-from posture_mj.perturbations import WalkingBase, WhiteNoise
+from posture_mj.perturbations import Sinusoid, WalkingBase, WhiteNoise
 from posture_mj_controllers.state_feedback import DIP_GAINS_C1, StateFeedback
 
 pytestmark = pytest.mark.filterwarnings("ignore::posture_mj.errors.PostureWarning")
@@ -229,6 +229,17 @@ def test_layout_mirrors_the_python_path():
     quiet.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)  # no sensor stage
     other = SimpleNamespace(mjmodel=quiet, joint_actuators=dip.joint_actuators)
     assert (in_layout(law, other, b).mode, in_layout(law, other, b).noise) == ("actuator", 2)
+    # the platform in the step: exactly WhiteNoise, in applied mode
+    assert in_layout(law, dip, b, perturbation=WhiteNoise(0.4)).platform == 1
+    assert in_layout(law, dip, None, perturbation=WhiteNoise(0.4)).platform == 1
+    assert in_layout(law, dip, b, perturbation=Sinusoid(1.0, 0.5)).platform == 0
+    assert in_layout(law, dip, b, perturbation=None).platform == 0
+
+    class Louder(WhiteNoise):  # a subclass may draw otherwise: the engine draws it
+        pass
+
+    assert in_layout(law, dip, b, perturbation=Louder(0.4)).platform == 0
+    assert in_layout(law, dip, b, applied=False, perturbation=WhiteNoise(0.4)).platform == 0
 
 
 def test_engine_drawn_noise_when_the_plugin_has_none(monkeypatch):
@@ -244,8 +255,9 @@ def test_engine_drawn_noise_when_the_plugin_has_none(monkeypatch):
 
 
 def test_dip_lanes_run_applied_with_the_noise_in_the_step(rollout):
-    """The DIP's plain motors: the lane steps applied mode with the controller noise drawn
-    by the plugin (nothing drawn for it in Python), and still gives the Python path's bits,
+    """The DIP's plain motors: the lane steps applied mode with the controller noise and the
+    platform's white noise drawn by the plugin (nothing drawn in Python, no input fed), and
+    still gives the Python path's bits (base accelerations included),
     also for streams whose SFC64 words read as signalling NaNs when stored as doubles
     (seed 2, path 4739)."""
     kw = dict(controller="state_feedback", duration=0.2, perturbation=WhiteNoise(0.4),
@@ -253,6 +265,9 @@ def test_dip_lanes_run_applied_with_the_noise_in_the_step(rollout):
     nat, r = rollout("dip_platform", native=True, progress=False, **kw)
     lane = r.lanes[0]
     assert (lane.law.mode, lane.law.noise, lane.inputs.noise_in_step) == ("applied", 2, True)
+    # the platform's white noise too: the engine feeds nothing (Batch.rollout, no control)
+    assert (lane.law.platform, lane.inputs.platform_in_step) == (1, True)
+    assert lane.drive.seg_control is None and np.abs(nat.base_acc).max() > 1.0
     words = lane.inputs.ctrl_streams.words().view(np.float64)
     assert np.isnan(words).any()  # the regression case: NaN bit patterns survive
     _same(_run(False, model="dip_platform", **kw), nat)

@@ -27,7 +27,10 @@ The engine then chooses how the lane's model carries it (:meth:`NativeLaw.in_lay
   ``"applied"`` (``qfrc_applied = gear (ctrl + u)`` in the position-sensor stage, with
   MuJoCo's actuation stage off, as the Python path steps plain joint motors);
 - ``noise``: standard normal variates per step of the controller noise ``B xi`` that the
-  plugin draws itself (0: none, or the engine draws it into ``ctrl``).
+  plugin draws itself (0: none, or the engine draws it into ``ctrl``);
+- ``platform``: base joints whose white-noise acceleration
+  (:class:`~posture_mj.perturbations.WhiteNoise`) the plugin draws itself and applies as
+  base forces (applied mode only; 0: the engine feeds the base forces).
 
 The engine writes each path's parameters and the hold into its replica's plugin state, so one
 compiled model serves every gain and control rate.
@@ -62,12 +65,15 @@ class NativeLaw:
     slots: int = 0
     mode: str = "actuator"
     noise: int = 0
+    platform: int = 0
 
-    def in_layout(self, mode: str, noise: int) -> NativeLaw:
-        """This law as a lane's model carries it (``mode``, ``noise``: module docstring)."""
-        if mode not in MODES or noise < 0:
-            raise ValueError(f"mode must be one of {MODES} and noise >= 0")
-        return replace(self, mode=mode, noise=int(noise))
+    def in_layout(self, mode: str, noise: int, platform: int = 0) -> NativeLaw:
+        """This law as a lane's model carries it (``mode``, ``noise``, ``platform``: module
+        docstring)."""
+        if mode not in MODES or noise < 0 or platform < 0 or (platform and mode != "applied"):
+            raise ValueError(f"mode must be one of {MODES}, noise >= 0 and platform >= 0 "
+                             "(> 0 in applied mode only)")
+        return replace(self, mode=mode, noise=int(noise), platform=int(platform))
 
     def for_control_period(self, period: float) -> NativeLaw:
         """This law with its delay line sized for updates every ``period`` seconds: the
@@ -109,13 +115,21 @@ def noise_offset(law: str, n: int, slots: int = 0) -> int:
     return delay_offset(law, n) + (4 + slots * (1 + n) if slots > 0 else 0)
 
 
-def state_size(law: str, n: int, slots: int = 0, noise: int = 0) -> int:
+def platform_offset(law: str, n: int, slots: int = 0, noise: int = 0) -> int:
+    """Where a group's platform block starts in its state (after the noise block)."""
+    return noise_offset(law, n, slots) + (5 + n * noise + n if noise > 0 else 0)
+
+
+def state_size(law: str, n: int, slots: int = 0, noise: int = 0, platform: int = 0) -> int:
     """Plugin state per group (replica): held ``u`` (n), the hold, the parameters; with a
     delay line (``slots`` > 0) the delay, the last update's step, the queue's count and head
     and ``slots`` entries ``[t, u]``; with in-step noise (``noise`` = m > 0) the step last
     drawn, the SFC64 generator's four 64-bit words (stored bit for bit), ``B`` (n x m) and
-    this step's ``f = B xi`` (n)."""
-    return noise_offset(law, n, slots) + (5 + n * noise + n if noise > 0 else 0)
+    this step's ``f = B xi`` (n); with the platform in the step (``platform`` = nb > 0) the
+    step last drawn, the platform stream's four words and per base joint ``[offset of its
+    actuator from the group's first law actuator, sigma / sqrt(dt), PrescribedBase.scale,
+    this step's acceleration]``."""
+    return platform_offset(law, n, slots, noise) + (5 + 4 * platform if platform > 0 else 0)
 
 
 def linear_params(gain: np.ndarray, offset: np.ndarray) -> np.ndarray:
@@ -148,6 +162,8 @@ def add_plugin(spec, law: NativeLaw, instance: str = "posture_mj_feedback",
         config["mode"] = law.mode
     if law.noise:
         config["noise"] = str(int(law.noise))
+    if law.platform:
+        config["platform"] = str(int(law.platform))
     if config_params:
         if law.index != "shared":
             raise ValueError("per-path parameters cannot go into one instance config")
@@ -172,4 +188,5 @@ def available() -> bool:
 
 
 __all__ = ["LAWS", "MAX_N", "MODES", "PLUGIN_NAME", "NativeLaw", "add_plugin", "available",
-           "delay_offset", "linear_params", "noise_offset", "onoff_params", "state_size"]
+           "delay_offset", "linear_params", "noise_offset", "onoff_params", "platform_offset",
+           "state_size"]

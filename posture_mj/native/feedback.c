@@ -59,6 +59,14 @@
  * The force becomes ctrl + (u + f) (applied: gear * (ctrl + (u + f))); the delay line delays
  * u, not f.  Built without libnpyrandom (POSTURE_MJ_NO_NOISE), init refuses noise > 0.
  *
+ * Platform (config "platform" = nb > 0, applied mode only): the white-noise base acceleration
+ * of posture_mj.perturbations.WhiteNoise drawn in the step, nb variates per step from a second
+ * per-group SFC64 stream (the path's platform stream), acc_b = xi_b s1_b (s1 = sigma /
+ * sqrt(dt), 0 for an undriven base joint), and written as the base force
+ * qfrc_applied[dof] = gear (acc_b s2_b) (s2: PrescribedBase.scale) on the joint of the
+ * actuator at offset_b from the group's first law actuator, once per step number, before the
+ * law's forces; the engine then feeds no input at all.
+ *
  * Groups: one instance may drive `groups` groups of n actuators (its actuators in id order,
  * n consecutive ones per group), each with its own state; the engine uses one instance per
  * simulation with one group per replica (a plugin instance costs MuJoCo a dispatch per
@@ -67,7 +75,8 @@
  * Config attributes (all optional except n): n (actuators per group), groups (default 1),
  * law ("linear" or
  * "onoff"), hold (steps, default 1), params (space-separated numbers: linear G then c; onoff
- * omega1 omega2 k g0 gamma c0 gravity inertia phi_k phi_d, then PT (n x n), then gear (n)).
+ * omega1 omega2 k g0 gamma c0 gravity inertia phi_k phi_d, then PT (n x n), then gear (n)),
+ * slots and delay, mode, noise, platform (above).
  * Missing params are zeros (a law with zero gains; the engine writes them into the state).
  *
  * Plugin state (per group of an instance, per MjData; written by the engine for per-path
@@ -79,6 +88,8 @@
  *                  [t, u (n)]
  *   then, with noise m > 0: k_noise, the SFC64 state (4 words stored as 4 mjtNum slots),
  *                  B (n x m, row-major), f (n)
+ *   then, with platform nb > 0: k_platform, the SFC64 state (4 words), and per base joint
+ *                  [offset, s1, s2, acc]
  * reset copies the config into every group's state (delay from the config attribute
  * "delay") and zeroes u and the queue.
  */
@@ -97,7 +108,7 @@
 #define MAX_N 32
 
 static const char* const kAttributes[] = {"n", "groups", "law", "hold", "params", "slots",
-                                          "delay", "mode", "noise"};
+                                          "delay", "mode", "noise", "platform"};
 
 #ifndef POSTURE_MJ_NO_NOISE
 #include "numpy/random/bitgen.h"
@@ -232,6 +243,7 @@ typedef struct {
   int law;
   int applied; /* mode "applied": qfrc_applied in the sensor stage */
   int noise;   /* normal variates per step (0: no noise block) */
+  int platform; /* base joints with white noise drawn in the step (0: no platform block) */
   int* act;    /* n * groups actuator ids */
   int* qadr;   /* their joints' qpos addresses */
   int* dadr;   /* their joints' dof addresses */
@@ -267,9 +279,14 @@ static int delay_size(int n, int slots) { return slots > 0 ? 4 + slots * (1 + n)
 /* the noise block's size: k_noise, the generator's 4 words, B and f */
 static int noise_size(int n, int noise) { return noise > 0 ? 5 + n * noise + n : 0; }
 
-/* state per group: u, hold, params, the delay line, the noise block */
-static int group_size(int law, int n, int slots, int noise) {
-  return n + 1 + n_params(law, n) + delay_size(n, slots) + noise_size(n, noise);
+/* the platform block's size: k_platform, the generator's 4 words, then per base joint its
+ * actuator's offset, the two scales and this step's acceleration */
+static int platform_size(int platform) { return platform > 0 ? 5 + 4 * platform : 0; }
+
+/* state per group: u, hold, params, the delay line, the noise and platform blocks */
+static int group_size(int law, int n, int slots, int noise, int platform) {
+  return n + 1 + n_params(law, n) + delay_size(n, slots) + noise_size(n, noise) +
+         platform_size(platform);
 }
 
 static int nstate(const mjModel* m, int instance) {
@@ -278,11 +295,12 @@ static int nstate(const mjModel* m, int instance) {
   int law = config_law(m, instance);
   int slots = config_int(m, instance, "slots", 0);
   int noise = config_int(m, instance, "noise", 0);
+  int platform = config_int(m, instance, "platform", 0);
   if (n <= 0 || n > MAX_N || law < 0 || groups < 1 || slots < 0 || noise < 0 ||
-      noise > MAX_N) {
+      noise > MAX_N || platform < 0 || platform > MAX_N) {
     return 0;
   }
-  return groups * group_size(law, n, slots, noise);
+  return groups * group_size(law, n, slots, noise, platform);
 }
 
 static void reset(const mjModel* m, mjtNum* state, void* data, int instance) {
@@ -293,8 +311,9 @@ static void reset(const mjModel* m, mjtNum* state, void* data, int instance) {
   if (n <= 0 || n > MAX_N || law < 0 || groups < 1) return;
   int slots = config_int(m, instance, "slots", 0);
   int noise = config_int(m, instance, "noise", 0);
-  if (slots < 0 || noise < 0 || noise > MAX_N) return;
-  int np = n_params(law, n), size = group_size(law, n, slots, noise);
+  int platform = config_int(m, instance, "platform", 0);
+  if (slots < 0 || noise < 0 || noise > MAX_N || platform < 0 || platform > MAX_N) return;
+  int np = n_params(law, n), size = group_size(law, n, slots, noise, platform);
   memset(state, 0, sizeof(mjtNum) * (size_t)(groups * size));
   int hold = config_int(m, instance, "hold", 1);
   state[n] = hold < 1 ? 1 : hold;
@@ -313,6 +332,9 @@ static void reset(const mjModel* m, mjtNum* state, void* data, int instance) {
   }
   if (noise > 0) {  /* no step drawn yet; zero generator state and B (the engine writes them) */
     state[n + 1 + np + delay_size(n, slots)] = -1.0;
+  }
+  if (platform > 0) {  /* no step drawn yet; zero generator state and scales (the engine's) */
+    state[n + 1 + np + delay_size(n, slots) + noise_size(n, noise)] = -1.0;
   }
   for (int g = 1; g < groups; g++) {  /* every group starts from the config */
     memcpy(state + g * size, state, sizeof(mjtNum) * (size_t)size);
@@ -378,8 +400,17 @@ static int init(const mjModel* m, mjData* d, int instance) {
     mju_warning(PLUGIN_NAME ": config 'noise' (variates per step) must be in 0..32");
     return -1;
   }
-  if (noise > 0 && !NOISE_BUILT) {
+  int platform = config_int(m, instance, "platform", 0);
+  if (platform < 0 || platform > MAX_N) {
+    mju_warning(PLUGIN_NAME ": config 'platform' (base joints) must be in 0..32");
+    return -1;
+  }
+  if ((noise > 0 || platform > 0) && !NOISE_BUILT) {
     mju_warning(PLUGIN_NAME ": built without numpy's libnpyrandom: no in-step noise");
+    return -1;
+  }
+  if (platform > 0 && mode != 1) {
+    mju_warning(PLUGIN_NAME ": the in-step platform noise needs mode 'applied'");
     return -1;
   }
   if (mode == 1 && (m->opt.disableflags & mjDSBL_SENSOR)) {
@@ -392,6 +423,7 @@ static int init(const mjModel* m, mjData* d, int instance) {
   p->slots = slots;
   p->applied = mode;
   p->noise = noise;
+  p->platform = platform;
   int found = 0, total = n * groups;
   for (int a = 0; a < m->nu; a++) {
     if (m->actuator_plugin[a] != instance) continue;
@@ -436,6 +468,7 @@ static void copy(mjData* dest, const mjModel* m, const mjData* src, int instance
     p->slots = s->slots;
     p->applied = s->applied;
     p->noise = s->noise;
+    p->platform = s->platform;
     memcpy(p->act, s->act, total);
     memcpy(p->qadr, s->qadr, total);
     memcpy(p->dadr, s->dadr, total);
@@ -591,6 +624,34 @@ static void draw_noise(int n, int m_xi, mjtNum* nz, long step) {
 }
 #endif
 
+#if NOISE_BUILT
+/* the platform's white noise in the block pl = [k_platform, generator (4), then per base
+ * joint b: offset_b, s1_b, s2_b, acc_b]: acc_b = xi_b s1_b (the variates drawn once per step
+ * number, nb per step, as WhiteNoise.acceleration draws them) and the base force
+ * qfrc_applied[dof] = gear (acc_b s2_b) on the joint of actuator act0 + offset_b (act0: the
+ * group's first law actuator; an offset keeps every replica on its own base) */
+static void platform_noise(const mjModel* m, mjData* d, int nb, mjtNum* pl, int act0,
+                           long step) {
+  if (pl[0] != (mjtNum)step) {
+    uint64_t st[4];
+    memcpy(st, pl + 1, sizeof(st));
+    for (int b = 0; b < nb; b++) {
+      mjtNum* e = pl + 5 + 4 * b;
+      e[3] = normal(st) * e[1];
+    }
+    memcpy(pl + 1, st, sizeof(st));
+    pl[0] = (mjtNum)step;
+  }
+  for (int b = 0; b < nb; b++) {
+    const mjtNum* e = pl + 5 + 4 * b;
+    int a = act0 + (int)e[0];
+    if (a < 0 || a >= m->nu || m->actuator_trntype[a] != mjTRN_JOINT) continue;
+    int dof = m->jnt_dofadr[m->actuator_trnid[2 * a]];
+    d->qfrc_applied[dof] = m->actuator_gear[6 * a] * (e[3] * e[2]);
+  }
+}
+#endif
+
 static void compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
   const Instance* p = (const Instance*)d->plugin_data[instance];
   if (!p) return;
@@ -600,7 +661,7 @@ static void compute(const mjModel* m, mjData* d, int instance, int capability_bi
     return;
   }
   int n = p->n, np = n_params(p->law, n);
-  int size = group_size(p->law, n, p->slots, p->noise);
+  int size = group_size(p->law, n, p->slots, p->noise, p->platform);
   if (p->applied && !sensor) {  /* actuation enabled in applied mode: the forces are in
                                  * qfrc_applied (ctrl included) */
     for (int i = 0; i < n * p->groups; i++) d->actuator_force[p->act[i]] = 0.0;
@@ -608,7 +669,9 @@ static void compute(const mjModel* m, mjData* d, int instance, int capability_bi
   }
   long step = lround(d->time / m->opt.timestep);
   int noise_at = n + 1 + np + delay_size(n, p->slots);
+  int platform_at = noise_at + noise_size(n, p->noise);
   (void)noise_at;
+  (void)platform_at;
   mjtNum* state = d->plugin_state + m->plugin_stateadr[instance];
   long last_hold = 0;  /* the groups' holds are usually all the same: one division */
   int due = 0;
@@ -627,6 +690,9 @@ static void compute(const mjModel* m, mjData* d, int instance, int capability_bi
     }
     const mjtNum* f = NULL;
 #if NOISE_BUILT
+    if (p->platform > 0) {
+      platform_noise(m, d, p->platform, state + platform_at, p->act[g * n], step);
+    }
     if (p->noise > 0) {
       draw_noise(n, p->noise, state + noise_at, step);
       f = state + noise_at + 5 + n * p->noise;

@@ -47,13 +47,19 @@ class WhiteNoise(Perturbation):
         if not (np.isfinite(sigma).all() and (sigma >= 0).all()):
             raise PostureError(f"white-noise sigma must be finite and >= 0, got {self.sigma!r}")
 
-    def acceleration(self, t, dt, base_names, streams, paths):
+    def step_scale(self, dt: float, base_names: Sequence[str]) -> np.ndarray:
+        """Per base joint, the factor of the standard normal variate drawn per step:
+        ``sigma / sqrt(dt)`` on the driven axes, 0 elsewhere (also the native plugin's,
+        which draws the same variates in the step: :mod:`posture_mj.rollout.nativepath`)."""
         axes = _resolve_axes(self.axes, base_names)
-        xi = streams.standard_normal(len(t), len(base_names))
         sigma = np.broadcast_to(np.asarray(self.sigma, dtype=float), axes.shape)
         scale = np.zeros(len(base_names))
         scale[axes] = sigma / np.sqrt(dt)
-        xi *= scale  # in place: the same products, without copies of the block
+        return scale
+
+    def acceleration(self, t, dt, base_names, streams, paths):
+        xi = streams.standard_normal(len(t), len(base_names))
+        xi *= self.step_scale(dt, base_names)  # in place: the same products, no copies
         return xi
 
     def describe(self):

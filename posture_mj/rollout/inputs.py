@@ -39,7 +39,8 @@ class ControlInputs:
 
     def __init__(self, model: PostureModel, controller: Controller, dt: float,
                  perturbation: Perturbation | None, seed: int, path_ids: np.ndarray,
-                 block: int, nsim: int, replicas: int, noise_in_step: bool = False) -> None:
+                 block: int, nsim: int, replicas: int, noise_in_step: bool = False,
+                 platform_in_step: bool = False) -> None:
         self.model, self.dt, self.perturbation = model, dt, perturbation
         self.path_ids = path_ids
         n, n_rows, nu = len(path_ids), nsim * replicas, model.mjmodel.nu
@@ -51,6 +52,9 @@ class ControlInputs:
         #: The native plugin draws the controller noise itself (``noise_b`` goes into its
         #: state; :class:`.nativepath.NativeDrive`): nothing to draw here.
         self.noise_in_step = noise_in_step and self.noise_b is not None
+        #: The plugin draws the platform's white noise too: the lane reads each sample's base
+        #: acceleration back into ``acc`` and ``add`` (:meth:`platform_sample`).
+        self.platform_in_step = platform_in_step and perturbation is not None
         self.platform_streams = streams.PathStreams(seed, path_ids, streams.PLATFORM)
         self.ctrl_streams = streams.PathStreams(seed, path_ids, streams.CONTROLLER)
         self.add = np.zeros((block, n_rows, nu))
@@ -67,7 +71,7 @@ class ControlInputs:
         # perturbation, joint columns with noise drawn here, the lane's rows); the others
         # and the padding rows are never written: they stay zero without zeroing the block
         n, add = self.n, self.add
-        if self.perturbation is not None:
+        if self.perturbation is not None and not self.platform_in_step:
             base = self.model.base
             t_block = (start + np.arange(nb)) * self.dt
             self.acc[:nb] = self.perturbation.acceleration(
@@ -86,6 +90,16 @@ class ControlInputs:
                 add[:nb, :n, self.joint_cols] = apply_matrix(xi, self.noise_b)
         if dead is not None:
             add[:nb, dead] = 0.0
+
+    def platform_sample(self, j: int, acc: np.ndarray) -> None:
+        """Step ``j``'s base accelerations drawn in the step (``(n_rows, n_base)``) as the
+        block would hold them: ``acc[j]`` and the base controls in ``add[j]``."""
+        n = self.n
+        self.acc[j] = acc[:n]
+        if isinstance(self.base_cols, slice):
+            np.multiply(acc[:n], self.model.base.scale, out=self.add[j, :n, self.base_cols])
+        else:
+            self.add[j, :n, self.base_cols] = self.model.base.controls(acc[:n])
 
     def _blame_perturbation(self, t_block: np.ndarray) -> None:
         bad = ~np.isfinite(self.acc[:len(t_block)]).all(axis=(1, 2))

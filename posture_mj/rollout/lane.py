@@ -85,7 +85,8 @@ class Lane:
         self.law, self.native_reason = native_law(request, controller)
         if self.law is not None:  # applied or actuator mode, noise in the step or not
             noise_b = noise_matrix(controller, request.dt, len(model.joint_actuators))
-            self.law = in_layout(self.law, model, noise_b, options.direct_forces is not False)
+            self.law = in_layout(self.law, model, noise_b, options.direct_forces is not False,
+                                 request.perturbation)
         mjm, direct = rollout_model(model, replicas, request.dt,
                                     direct_forces=options.direct_forces is not False,
                                     plugin=self.law)
@@ -107,7 +108,9 @@ class Lane:
         self.states.write(request.qpos0[rows], request.qvel0[rows])
         self.inputs = ControlInputs(model, controller, request.dt, request.perturbation,
                                     request.seed, path_ids, self.block, nsim, replicas,
-                                    noise_in_step=self.law is not None and self.law.noise > 0)
+                                    noise_in_step=self.law is not None and self.law.noise > 0,
+                                    platform_in_step=self.law is not None and
+                                    self.law.platform > 0)
         if self.law is not None:  # parameters into the plugin state before the first forward
             self.drive: ActuatorDrive | JointForceDrive | NativeDrive = NativeDrive(
                 sims, self.inputs, seg, self.law, self.law.rows(path_ids, rows),
@@ -154,7 +157,7 @@ class Lane:
                         return
                     self.sample(step)
                     if native is not None:
-                        self.native_feedback(step)
+                        self.native_feedback(step, j)
                 if control:
                     self.control(step, j)
                 if sample:
@@ -178,7 +181,7 @@ class Lane:
         self.recorder.states(step // self.request.sample_every, self.states.qpos, self.states.qvel)
         self.watch(step)
 
-    def native_feedback(self, step: int) -> None:
+    def native_feedback(self, step: int, j: int) -> None:
         """The plugin's feedback at this sample as the held control (for the records):
         ``mj_forward`` computes it where a control update falls, as the coming step will; a
         non-finite or huge one stops its path here, as on the Python path (between samples
@@ -190,6 +193,11 @@ class Lane:
             held[self.status.dead] = 0.0
         if not self.inputs.bounded():
             self.check_controls(step)
+        acc = drive.platform_acc()  # type: ignore[union-attr]
+        if acc is not None:  # the base acceleration drawn in the step, for the records
+            self.inputs.platform_sample(j, acc)
+            if self.status.any_dead:  # as ControlInputs.park: no base controls
+                self.inputs.add[j, self.status.dead] = 0.0
         noise = drive.noise()  # type: ignore[union-attr]
         if noise is not None:  # in-step noise: the recorded control is u + f, as u + add
             held[:, drive.cols] += noise  # type: ignore[union-attr]

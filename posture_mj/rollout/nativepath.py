@@ -20,7 +20,12 @@ and feeds only the additive inputs, and the lane steps whole sample intervals as
   actuators (in their order) and the plugin was built with numpy's ziggurat: each path's
   controller stream (its SFC64 state words) goes into its group's state, and the plugin
   draws the same variates the Python path draws.  Otherwise (and then in actuator mode) the
-  engine draws it into ``ctrl``.
+  engine draws it into ``ctrl``;
+- the platform's white noise **in the step** in applied mode when the perturbation is a
+  :class:`~posture_mj.perturbations.WhiteNoise` and the plugin was built with numpy's
+  ziggurat: each path's platform stream goes into its group's state and the plugin writes
+  the base forces too, so the engine feeds no input at all (``Batch.rollout`` without
+  ``control``); at a sample the lane reads the base acceleration back for the records.
 
 At a sample the lane calls ``mj_forward`` (which recomputes the feedback where a control
 update falls, exactly as the coming step will) and reads the held feedback ``u`` from the
@@ -37,7 +42,16 @@ import numpy as np
 
 from ..controllers import Delayed
 from ..errors import PostureError
-from ..native import LAWS, MAX_N, NativeLaw, delay_offset, noise_offset, state_size
+from ..native import (
+    LAWS,
+    MAX_N,
+    NativeLaw,
+    delay_offset,
+    noise_offset,
+    platform_offset,
+    state_size,
+)
+from ..perturbations import WhiteNoise
 from .inputs import ControlInputs
 from .packing import direct_joint_forces, plain_motors
 
@@ -112,10 +126,11 @@ def native_law(request: Any, controller: Any) -> tuple[NativeLaw | None, str]:
 
 
 def in_layout(law: NativeLaw, model: Any, noise_b: np.ndarray | None,
-              applied: bool = True) -> NativeLaw:
-    """``law`` with the lane's mode and in-step noise (module docstring); ``noise_b``: the
-    controller's noise matrix (joint actuators x variates), None without noise; ``applied``
-    False: actuator mode (``LaneOptions.direct_forces=False``)."""
+              applied: bool = True, perturbation: Any = None) -> NativeLaw:
+    """``law`` with the lane's mode, in-step noise and in-step platform (module docstring);
+    ``noise_b``: the controller's noise matrix (joint actuators x variates), None without
+    noise; ``applied`` False: actuator mode (``LaneOptions.direct_forces=False``);
+    ``perturbation``: the rollout's base perturbation."""
     from ..native.build import noise_built
 
     in_step = noise_b is not None and noise_built() and noise_b.shape[1] <= MAX_N and \
@@ -124,13 +139,17 @@ def in_layout(law: NativeLaw, model: Any, noise_b: np.ndarray | None,
     sensors = not m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_SENSOR)  # the stage
     plain = applied and direct_joint_forces(m) is not None and sensors  # applied mode runs in
     mode = "applied" if plain and (noise_b is None or in_step) else "actuator"
-    return law.in_layout(mode, noise_b.shape[1] if in_step else 0)
+    # exactly WhiteNoise (a subclass may draw otherwise), on a base the plugin can drive
+    platform = model.base.n if mode == "applied" and type(perturbation) is WhiteNoise and \
+        noise_built() and 0 < model.base.n <= MAX_N else 0
+    return law.in_layout(mode, noise_b.shape[1] if in_step else 0, platform)
 
 
 class NativeDrive:
     """The additive inputs the plugin does not draw itself (``ctrl`` in actuator mode, the
-    base forces ``gear * add`` in ``qfrc_applied`` in applied mode) and the plugin's state:
-    ``(n_rows, state)`` rows of ``[u, hold, params, delay line, noise block]``, one group per
+    base forces ``gear * add`` in ``qfrc_applied`` in applied mode, nothing with the
+    platform in the step: ``seg_control`` None) and the plugin's state: ``(n_rows, state)``
+    rows of ``[u, hold, params, delay line, noise block, platform block]``, one group per
     replica."""
 
     def __init__(self, sims: Any, inputs: ControlInputs, seg: int, law: NativeLaw,
@@ -138,7 +157,12 @@ class NativeDrive:
         self.inputs, self.law = inputs, law
         nsim, replicas, nu = inputs.held3.shape
         self.applied = law.mode == "applied"
-        if self.applied:  # the base forces into qfrc_applied (the plugin writes its dofs)
+        #: Nothing for the engine to feed: the plugin writes every force.
+        self.silent = law.platform > 0
+        if self.silent:
+            self.control_spec, self.rows3 = 0, None
+            self.seg_rows = self.seg_control = None
+        elif self.applied:  # the base forces into qfrc_applied (the plugin writes its dofs)
             direct = direct_joint_forces(inputs.model.mjmodel)
             if direct is None:
                 raise PostureError("internal: applied native mode without plain joint motors")
@@ -154,12 +178,13 @@ class NativeDrive:
                 self.add_cols = slice(None)
         else:
             field, self.control_spec = "ctrl", int(mujoco.mjtState.mjSTATE_CTRL)
-        live = sims.bind(field)
-        width = live.shape[1] // replicas
-        self.rows3 = live.reshape(nsim, replicas, width)
-        self.seg_rows = np.zeros((nsim, seg, replicas, width))
-        self.seg_control = self.seg_rows.reshape(nsim, seg, replicas * width)
-        size = state_size(law.law, law.n, law.slots, law.noise)
+        if not self.silent:
+            live = sims.bind(field)
+            width = live.shape[1] // replicas
+            self.rows3 = live.reshape(nsim, replicas, width)
+            self.seg_rows = np.zeros((nsim, seg, replicas, width))
+            self.seg_control = self.seg_rows.reshape(nsim, seg, replicas * width)
+        size = state_size(law.law, law.n, law.slots, law.noise, law.platform)
         state = sims.bind("plugin_state")
         if state.shape[1] != replicas * size:
             raise PostureError("internal: the native plugin state is not one group per "
@@ -186,6 +211,22 @@ class NativeDrive:
             b = np.asarray(inputs.noise_b, dtype=float)
             rows[:len(words), at + 5:at + 5 + b.size] = b.ravel()
             self.f_at = at + 5 + b.size
+        #: Where this step's base accelerations lie in a group's state (None: the engine's).
+        self.acc_at: slice | None = None
+        if law.platform:  # no step drawn, each path's platform stream, per base joint
+            # [offset of its actuator from the group's first law actuator, s1, s2, acc]
+            at = platform_offset(law.law, k, law.slots, law.noise)
+            base = inputs.model.base
+            rows[:, at] = -1.0
+            words = inputs.platform_streams.words()
+            rows[:len(words), at + 1:at + 5] = words.view(np.float64)
+            s1 = inputs.perturbation.step_scale(inputs.dt, base.names)
+            for b in range(law.platform):
+                e = at + 5 + 4 * b
+                rows[:, e] = int(base.actuator_ids[b]) - law.actuators[0]
+                rows[:len(words), e + 1] = s1[b]  # padding replicas: no base motion
+                rows[:, e + 2] = base.scale[b]
+            self.acc_at = slice(at + 8, at + 5 + 4 * law.platform, 4)
         self.state3[...] = rows.reshape(self.state3.shape)
         self.cols = np.asarray(law.actuators)
 
@@ -193,12 +234,19 @@ class NativeDrive:
         """After a block is drawn (nothing to prepare)."""
 
     def park(self, dead: np.ndarray) -> None:
-        """Ended rows: no feedback and no noise (parameters, held output, any delay line and
-        noise block zero)."""
+        """Ended rows: no feedback, no noise and no base force (parameters, held output, any
+        delay line and noise block zero; the platform block's ``s2`` zero, its stream still
+        drawn, so that the sample at which a path ends records the acceleration the Python
+        path drew for it)."""
         k = self.law.n
         mask = np.asarray(dead).reshape(self.state3.shape[:2])
         self.state3[mask, :k] = 0.0
-        self.state3[mask, k + 1:] = 0.0
+        if self.acc_at is None:
+            self.state3[mask, k + 1:] = 0.0
+        else:
+            start = self.acc_at.start - 8  # the platform block
+            self.state3[mask, k + 1:start] = 0.0
+            self.state3[mask, start + 7::4] = 0.0  # s2 of every base joint
 
     def feedback(self) -> np.ndarray:
         """``(n_rows, n)`` held feedback (valid after a forward at the current step)."""
@@ -211,7 +259,16 @@ class NativeDrive:
             return None
         return self.state3[..., self.f_at:self.f_at + self.law.n].reshape(-1, self.law.n)
 
+    def platform_acc(self) -> np.ndarray | None:
+        """``(n_rows, n_base)`` this step's base accelerations drawn in the step (valid after
+        a forward at the current step), None when the engine draws them."""
+        if self.acc_at is None:
+            return None
+        return self.state3[..., self.acc_at].reshape(-1, self.law.platform)
+
     def step(self, j: int) -> None:
+        if self.silent:
+            return
         if self.applied:
             np.multiply(self.inputs.add4[j][..., self.add_cols], self.gear,
                         out=self.rows3[..., self.dofs])
@@ -219,6 +276,8 @@ class NativeDrive:
             np.copyto(self.rows3, self.inputs.add4[j])
 
     def segment(self, j: int, seg: int) -> None:
+        if self.silent:
+            return
         block = self.inputs.add4[j:j + seg].transpose(1, 0, 2, 3)
         if self.applied:  # joint dofs: zero here, written by the plugin
             np.multiply(block[..., self.add_cols], self.gear, out=self.seg_rows[..., self.dofs])

@@ -111,7 +111,7 @@ def replicated_model(model: Any, replicas: int, plugin: Any = None) -> mujoco.Mj
                            "replicated; use replicas=1")
     key = (model.name, tuple(sorted((k, str(v)) for k, v in model.params.items())), replicas,
            None if plugin is None else (plugin.law, plugin.actuators, plugin.slots, plugin.mode,
-                                        plugin.noise))
+                                        plugin.noise, plugin.platform))
     with _CACHE_LOCK:  # one build per key, also when threads ask together
         if key in _CACHE:
             _CACHE[key] = _CACHE.pop(key)  # most recently used last

@@ -175,9 +175,9 @@ class Drive(Protocol):
     """What a stepper needs of a lane's inputs (:mod:`.inputs`)."""
 
     control_spec: int
-    rows3: np.ndarray
-    seg_control: np.ndarray
-    seg_rows: np.ndarray
+    rows3: np.ndarray | None  # None: nothing to feed (all three)
+    seg_control: np.ndarray | None
+    seg_rows: np.ndarray | None
 
     def step(self, j: int) -> None: ...
 
@@ -226,7 +226,9 @@ class Segments:
         drive.segment(j, seg)
         for f, a in self.snapshot.items():
             np.copyto(self.saved[f], a)
-        control = drive.seg_control if stepping is None else drive.seg_control[stepping]
+        control = drive.seg_control  # None: a drive with nothing to feed (the native plugin
+        if control is not None and stepping is not None:  # writes every force itself)
+            control = control[stepping]
         self.sims.rollout(seg, control=control, record=(), ids=stepping,
                           control_spec=int(drive.control_spec))
         sims = self.all_sims if stepping is None else stepping
@@ -240,5 +242,6 @@ class Segments:
         for f, a in self.snapshot.items():
             a[sim] = self.saved[f][sim]
         for k in range(self.seg):
-            self.drive.rows3[sim] = self.drive.seg_rows[sim, k]
+            if self.drive.seg_rows is not None:
+                self.drive.rows3[sim] = self.drive.seg_rows[sim, k]
             self.sims.step([sim])
