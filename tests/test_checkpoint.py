@@ -177,9 +177,16 @@ def frozen_env(tmp_path):
     return env
 
 
+def _sigint_default() -> None:
+    """In the child: Ctrl-C as in a terminal, also when the tests run in a background job (whose
+    children inherit an ignored SIGINT, and Python then installs no KeyboardInterrupt)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(out: Path, env: dict, *extra: str) -> subprocess.Popen:
     return subprocess.Popen(CLI + ["reproduce", "chow", "--quick", "--out", str(out), *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=_sigint_default)
 
 
 def _wait_for_units(proc: subprocess.Popen, out: Path, n: int, timeout: float = 120) -> None:
