@@ -47,8 +47,8 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
     from .native import build
 
     built = "built" if build.is_built() else "not built yet: builds on first use"
-    noise = "the controller noise drawn in the step" if build.noise_built() else \
-        "the controller noise drawn by the engine"
+    noise = ("the controller and white platform noise drawn in the step" if build.noise_built()
+             else "the noise drawn by the engine")
     for name in controllers.available():
         factory = controllers._REGISTRY[name]
         doc = (factory.__doc__ or "").strip().splitlines()

@@ -203,7 +203,7 @@ def test_cli_controllers_shows_the_native_paths(capsys):
     i = next(k for k, line in enumerate(out) if line.split()[0] == "passive")
     assert "native path" not in out[i + 1]
     assert out[-1].startswith("native plugin: ")
-    assert out[-1].endswith("(built; the controller noise drawn in the step)")
+    assert out[-1].endswith("(built; the controller and white platform noise drawn in the step)")
 
 
 def test_layout_mirrors_the_python_path():

@@ -3,8 +3,8 @@
 The plugin (``feedback.c``) computes ``actuator_force = ctrl + u`` for the joint actuators it
 drives (or, in its applied mode, ``qfrc_applied = gear (ctrl + u)`` on their joints), with
 ``u`` a state-feedback law evaluated inside MuJoCo's step and held for ``hold`` physics steps,
-plus optionally the controller noise drawn in the step (docstring of ``feedback.c``; build
-and cache: :mod:`.build`; the engine's use: :mod:`posture_mj.rollout.lane`;
+plus optionally the controller and platform noise drawn in the step (docstring of
+``feedback.c``; build and cache: :mod:`.build`; the engine's use: :mod:`posture_mj.rollout.lane`;
 [docs/native.md](../../docs/native.md)).
 
 A controller offers a native path by a method ``native_spec(dt) -> NativeLaw | None``; the
