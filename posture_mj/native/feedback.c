@@ -189,13 +189,15 @@ static inline int zig_fast(uint64_t r, double* x) {
 
 /* a standard normal variate from SFC64 state words s, as numpy draws it */
 static inline double normal(uint64_t* s) {
-  if (zig_ready) {
-    uint64_t saved[4] = {s[0], s[1], s[2], s[3]};
+  if (zig_ready) {  /* the next state in locals, kept only when the fast path accepts */
+    uint64_t t[4] = {s[0], s[1], s[2], s[3]};
     double x;
-    if (zig_fast(sfc64_step(s), &x)) return x;
-    memcpy(s, saved, sizeof(saved)); /* the slow path: numpy's function from the same state */
+    if (zig_fast(sfc64_step(t), &x)) {
+      memcpy(s, t, sizeof(t));
+      return x;
+    }
   }
-  return numpy_normal(s);
+  return numpy_normal(s); /* the slow path: numpy's function from the same state */
 }
 
 static void zig_probe(void) {
@@ -520,9 +522,8 @@ static inline void linear2(const mjtNum* prm, mjtNum q0, mjtNum q1, mjtNum v0, m
 }
 
 /* u = G z + c, the accumulation of posture_mj.rollout.linalg.ColumnCombination */
-static inline void linear_law(const Instance* p, int g, const mjData* d,
-                              const mjtNum* prm,
-                       mjtNum* u) {
+static inline void linear_law(const Instance* p, int g, const mjData* d, const mjtNum* prm,
+                              mjtNum* u) {
   int n = p->n, nz = 2 * n;
   const int* qadr = p->qadr + g * n;
   const int* dadr = p->dadr + g * n;
@@ -610,10 +611,24 @@ static void delayed_update(const Instance* p, int g, const mjModel* m, const mjD
 #if NOISE_BUILT
 /* this step's noise f = B xi into the block nz = [k_noise, generator (4), B (n x m), f (n)],
  * once per step number */
-static void draw_noise(int n, int m_xi, mjtNum* nz, long step) {
+static inline void draw_noise(int n, int m_xi, mjtNum* nz, long step) {
   if (nz[0] == (mjtNum)step) return;  /* this step's noise is drawn already */
   uint64_t st[4];
   memcpy(st, nz + 1, sizeof(st));
+  if (n == 2 && m_xi == 2) {  /* the DIP: the same draws and accumulation, unrolled */
+    mjtNum x0 = normal(st), x1 = normal(st);
+    memcpy(nz + 1, st, sizeof(st));
+    const mjtNum* b = nz + 5;
+    for (int i = 0; i < 2; i++) {
+      mjtNum y = 0.0;
+      int first = 1;
+      ACCUMULATE_TERM(y, first, b[2 * i], x0);
+      ACCUMULATE_TERM(y, first, b[2 * i + 1], x1);
+      nz[9 + i] = y;
+    }
+    nz[0] = (mjtNum)step;
+    return;
+  }
   mjtNum xi[MAX_N];
   for (int k = 0; k < m_xi; k++) xi[k] = normal(st);
   memcpy(nz + 1, st, sizeof(st));
