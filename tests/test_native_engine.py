@@ -240,6 +240,18 @@ def test_layout_mirrors_the_python_path():
 
     assert in_layout(law, dip, b, perturbation=Louder(0.4)).platform == 0
     assert in_layout(law, dip, b, applied=False, perturbation=WhiteNoise(0.4)).platform == 0
+    # accelerations that could overflow: the engine draws them (and names the first bad step)
+    assert in_layout(law, dip, b, perturbation=WhiteNoise(1e300)).platform == 1
+    assert in_layout(law, dip, b, perturbation=WhiteNoise(1e306)).platform == 0
+    for sigma in (1e306, 1e307):
+        errors = []
+        for native in (False, True):
+            with pytest.raises(pm.PostureError, match="non-finite base acceleration") as e:
+                _run(native, model="dip_platform", controller="state_feedback", duration=0.3,
+                     n_paths=3, seed=2, perturbation=WhiteNoise(sigma), replicas=2,
+                     fall_angle=False)
+            errors.append(str(e.value))
+        assert errors[0] == errors[1]
 
 
 def test_engine_drawn_noise_when_the_plugin_has_none(monkeypatch):

@@ -86,7 +86,7 @@ class Lane:
         if self.law is not None:  # applied or actuator mode, noise in the step or not
             noise_b = noise_matrix(controller, request.dt, len(model.joint_actuators))
             self.law = in_layout(self.law, model, noise_b, options.direct_forces is not False,
-                                 request.perturbation)
+                                 request.perturbation, request.dt)
         mjm, direct = rollout_model(model, replicas, request.dt,
                                     direct_forces=options.direct_forces is not False,
                                     plugin=self.law)

@@ -125,12 +125,21 @@ def native_law(request: Any, controller: Any) -> tuple[NativeLaw | None, str]:
     return law, reason
 
 
+#: A bound on numpy's standard normal variates (its ziggurat's tail from a 53-bit uniform
+#: stays below 14): with ``|sigma / sqrt(dt)| <= DBL_MAX / _XI_BOUND`` no in-step product
+#: ``xi * sigma / sqrt(dt)`` overflows.
+_XI_BOUND = 16.0
+
+
 def in_layout(law: NativeLaw, model: Any, noise_b: np.ndarray | None,
-              applied: bool = True, perturbation: Any = None) -> NativeLaw:
+              applied: bool = True, perturbation: Any = None,
+              dt: float | None = None) -> NativeLaw:
     """``law`` with the lane's mode, in-step noise and in-step platform (module docstring);
     ``noise_b``: the controller's noise matrix (joint actuators x variates), None without
     noise; ``applied`` False: actuator mode (``LaneOptions.direct_forces=False``);
-    ``perturbation``: the rollout's base perturbation."""
+    ``perturbation``: the rollout's base perturbation, ``dt`` its time step (default: the
+    model's).  A white noise so large that its accelerations could overflow stays with the
+    engine, which stops the rollout at the first non-finite one with one clear error."""
     from ..native.build import noise_built
 
     in_step = noise_b is not None and noise_built() and noise_b.shape[1] <= MAX_N and \
@@ -140,8 +149,12 @@ def in_layout(law: NativeLaw, model: Any, noise_b: np.ndarray | None,
     plain = applied and direct_joint_forces(m) is not None and sensors  # applied mode runs in
     mode = "applied" if plain and (noise_b is None or in_step) else "actuator"
     # exactly WhiteNoise (a subclass may draw otherwise), on a base the plugin can drive
-    platform = model.base.n if mode == "applied" and type(perturbation) is WhiteNoise and \
-        noise_built() and 0 < model.base.n <= MAX_N else 0
+    platform = 0
+    if mode == "applied" and type(perturbation) is WhiteNoise and noise_built() and \
+            0 < model.base.n <= MAX_N:
+        s1 = perturbation.step_scale(model.default_dt if dt is None else dt, model.base.names)
+        if (np.abs(s1) <= np.finfo(float).max / _XI_BOUND).all():
+            platform = model.base.n
     return law.in_layout(mode, noise_b.shape[1] if in_step else 0, platform)
 
 
