@@ -78,10 +78,7 @@ class ControlInputs:
                 t_block, self.dt, base.names, self.platform_streams, self.path_ids)
             if not np.isfinite(self.acc[:nb]).all():
                 self._blame_perturbation(t_block)
-            if isinstance(self.base_cols, slice):  # base.controls straight into the block
-                np.multiply(self.acc[:nb], base.scale, out=add[:nb, :n, self.base_cols])
-            else:
-                add[:nb, :n, self.base_cols] = base.controls(self.acc[:nb])
+            self._base_controls(slice(0, nb), self.acc[:nb])
         if self.noise_b is not None and not self.noise_in_step:
             xi = self.ctrl_streams.standard_normal(nb, self.noise_b.shape[1])
             if isinstance(self.joint_cols, slice):  # straight into the (zeroed) joint columns
@@ -94,12 +91,16 @@ class ControlInputs:
     def platform_sample(self, j: int, acc: np.ndarray) -> None:
         """Step ``j``'s base accelerations drawn in the step (``(n_rows, n_base)``) as the
         block would hold them: ``acc[j]`` and the base controls in ``add[j]``."""
-        n = self.n
-        self.acc[j] = acc[:n]
-        if isinstance(self.base_cols, slice):
-            np.multiply(acc[:n], self.model.base.scale, out=self.add[j, :n, self.base_cols])
+        self.acc[j] = acc[:self.n]
+        self._base_controls(j, self.acc[j])
+
+    def _base_controls(self, steps: int | slice, acc: np.ndarray) -> None:
+        """``add[steps]``'s base columns: ``PrescribedBase.controls`` of ``acc``."""
+        base, rows = self.model.base, slice(0, self.n)
+        if isinstance(self.base_cols, slice):  # straight into the block
+            np.multiply(acc, base.scale, out=self.add[steps, rows, self.base_cols])
         else:
-            self.add[j, :n, self.base_cols] = self.model.base.controls(acc[:n])
+            self.add[steps, rows, self.base_cols] = base.controls(acc)
 
     def _blame_perturbation(self, t_block: np.ndarray) -> None:
         bad = ~np.isfinite(self.acc[:len(t_block)]).all(axis=(1, 2))

@@ -224,7 +224,9 @@ class NativeDrive:
             b = np.asarray(inputs.noise_b, dtype=float)
             rows[:len(words), at + 5:at + 5 + b.size] = b.ravel()
             self.f_at = at + 5 + b.size
-        #: Where this step's base accelerations lie in a group's state (None: the engine's).
+        #: Where the platform block starts in a group's state and this step's base
+        #: accelerations lie in it (None: the engine draws them).
+        self.platform_at: int | None = None
         self.acc_at: slice | None = None
         if law.platform:  # no step drawn, each path's platform stream, per base joint
             # [offset of its actuator from the group's first law actuator, s1, s2, acc]
@@ -239,7 +241,7 @@ class NativeDrive:
                 rows[:, e] = int(base.actuator_ids[b]) - law.actuators[0]
                 rows[:len(words), e + 1] = s1[b]  # padding replicas: no base motion
                 rows[:, e + 2] = base.scale[b]
-            self.acc_at = slice(at + 8, at + 5 + 4 * law.platform, 4)
+            self.platform_at, self.acc_at = at, slice(at + 8, at + 5 + 4 * law.platform, 4)
         self.state3[...] = rows.reshape(self.state3.shape)
         self.cols = np.asarray(law.actuators)
 
@@ -254,12 +256,12 @@ class NativeDrive:
         k = self.law.n
         mask = np.asarray(dead).reshape(self.state3.shape[:2])
         self.state3[mask, :k] = 0.0
-        if self.acc_at is None:
+        if self.platform_at is None:
             self.state3[mask, k + 1:] = 0.0
         else:
-            start = self.acc_at.start - 8  # the platform block
-            self.state3[mask, k + 1:start] = 0.0
-            self.state3[mask, start + 7::4] = 0.0  # s2 of every base joint
+            at = self.platform_at
+            self.state3[mask, k + 1:at] = 0.0
+            self.state3[mask, at + 7::4] = 0.0  # s2 of every base joint
 
     def feedback(self) -> np.ndarray:
         """``(n_rows, n)`` held feedback (valid after a forward at the current step)."""
